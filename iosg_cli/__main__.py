@@ -1,0 +1,3 @@
+from iosg_cli.app import main
+
+main()

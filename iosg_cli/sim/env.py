@@ -1,0 +1,365 @@
+"""The tabletop environment: load a scene, observe it, execute actions.
+
+One ``TabletopEnv`` owns one pybullet client in DIRECT mode (no GUI). It knows
+nothing about tasks or policies: those read its observations and ground truth.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pybullet as pb
+
+from iosg_cli import geometry
+from iosg_cli.scene.colors import parse_color
+from iosg_cli.scene.schema import ObjectSpec, Scene
+from iosg_cli.sim.camera import CameraSpec, render
+from iosg_cli.sim.client import direct_client
+from iosg_cli.sim.gripper import Gripper, HandConfig
+from iosg_cli.sim.meshes import default_cache_dir
+from iosg_cli.sim.objects import SimObject, spawn
+from iosg_cli.sim.primitives import Mover, PrimitiveConfig, PrimitiveOutcome, grasp, push
+from iosg_cli.types import Action, GroundTruth, Observation, Primitive, Workspace
+
+TARGET_RAY_GROUP = 2   # collision-filter bit that only the target carries (for footprint rays)
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    time_step: float = 1.0 / 240.0
+    solver_iterations: int = 60
+    settle_time: float = 1.5          # seconds at most to let objects come to rest
+    rest_speed: float = 0.01          # m/s below which an object is at rest
+    table_color: tuple[float, float, float] = (0.33, 0.33, 0.35)
+    hand: HandConfig = field(default_factory=HandConfig)
+    primitives: PrimitiveConfig = field(default_factory=PrimitiveConfig)
+    cache_dir: str | None = None
+
+
+@dataclass
+class Anomaly:
+    kind: str      # left_workspace | fell_through | exploded | unsettled
+    object: str
+    detail: str = ""
+
+    @property
+    def invalidates(self) -> bool:
+        return self.kind in ("fell_through", "exploded", "unsettled")
+
+    def to_dict(self) -> dict:
+        return {"kind": self.kind, "object": self.object, "detail": self.detail}
+
+
+@dataclass
+class LoadReport:
+    moved: list[tuple[str, float]] = field(default_factory=list)   # objects that moved > 1 cm while settling
+    anomalies: list[Anomaly] = field(default_factory=list)
+    resettled: int = 0
+
+    @property
+    def valid(self) -> bool:
+        return not any(a.invalidates for a in self.anomalies)
+
+
+@dataclass
+class StepResult:
+    action: Action
+    outcome: PrimitiveOutcome
+    grasped: str | None = None             # name of the object that was held
+    grasped_target: bool = False
+    anomalies: list[Anomaly] = field(default_factory=list)
+
+    @property
+    def valid(self) -> bool:
+        return not any(a.invalidates for a in self.anomalies)
+
+
+class TabletopEnv:
+    """A pybullet tabletop with a camera and a floating parallel-jaw hand."""
+
+    def __init__(self, config: SimConfig | None = None):
+        self.config = config or SimConfig()
+        self.cache_dir = Path(self.config.cache_dir) if self.config.cache_dir else default_cache_dir()
+        self.p = direct_client()
+        self.scene: Scene | None = None
+        self.workspace = Workspace()
+        self.camera = CameraSpec()
+        self.objects: dict[int, SimObject] = {}
+        self.removed: dict[int, SimObject] = {}
+        self.reference: np.ndarray | None = None
+        self.gripper: Gripper | None = None
+        self.mover: Mover | None = None
+        self.table: int | None = None
+
+    # ------------------------------------------------------------ lifecycle
+    def close(self) -> None:
+        if self.p is not None:
+            try:
+                self.p.disconnect()
+            except pb.error:
+                pass
+            self.p = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def _reset_world(self) -> None:
+        p, cfg = self.p, self.config
+        p.resetSimulation()
+        p.setGravity(0, 0, -9.81)
+        p.setPhysicsEngineParameter(fixedTimeStep=cfg.time_step, numSolverIterations=cfg.solver_iterations,
+                                    deterministicOverlappingPairs=1)
+        cx, cy = self.workspace.center
+        half = [0.75, 0.75, 0.025]
+        col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half)
+        vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=[*cfg.table_color, 1])
+        self.table = p.createMultiBody(0, col, vis, basePosition=[cx, cy, -0.025])
+        p.changeDynamics(self.table, -1, lateralFriction=0.5)
+        self.gripper = Gripper(p, cfg.hand, self.cache_dir)
+        self.mover = Mover(p, self.gripper, cfg.time_step, cfg.primitives)
+        self.objects, self.removed = {}, {}
+
+    def load(self, scene: Scene, rng: np.random.Generator | None = None,
+             objects: list[ObjectSpec] | None = None) -> LoadReport:
+        """Build the scene: explicit objects (jittered by ``rng``) or generator drops, then settle."""
+        rng = rng or np.random.default_rng(0)
+        self.scene, self.workspace, self.camera = scene, scene.workspace, scene.camera
+        self._reset_world()
+        specs = list(objects if objects is not None else scene.objects)
+        report = LoadReport()
+        if specs:
+            placed = []
+            for spec in specs:
+                pos, quat = self._jittered_pose(spec, rng, scene)
+                obj = spawn(self.p, spec, self.cache_dir, pos, quat)
+                if spec.rest_on_table:
+                    self.p.resetBasePositionAndOrientation(obj.body, [pos[0], pos[1], obj.half_height + 0.001], quat)
+                self._register(obj)
+                placed.append((obj, np.array(self.p.getBasePositionAndOrientation(obj.body)[0])))
+            self.settle()
+            for obj, before in placed:
+                after = np.array(self.p.getBasePositionAndOrientation(obj.body)[0])
+                dist = float(np.linalg.norm(after - before))
+                if dist > 0.01:
+                    report.moved.append((obj.name, dist))
+        report.anomalies.extend(self.check_objects())
+        if not report.valid or not self._at_rest():
+            report.resettled += 1
+            self.settle(self.config.settle_time * 2)
+            if not self._at_rest():
+                report.anomalies.append(Anomaly("unsettled", "scene", "objects still moving after settling"))
+        self.reference = self.render_reference(rng)
+        return report
+
+    def _jittered_pose(self, spec: ObjectSpec, rng: np.random.Generator, scene: Scene):
+        pos = np.array(spec.position, dtype=float)
+        if spec.quaternion is not None:
+            quat = spec.quaternion
+            yaw_offset = 0.0
+        else:
+            quat = None
+            yaw_offset = 0.0
+        if scene.jitter.position > 0:
+            pos[:2] += rng.normal(0.0, scene.jitter.position, 2)
+        if scene.jitter.yaw > 0:
+            yaw_offset = float(rng.normal(0.0, scene.jitter.yaw))
+        base = quat if quat is not None else self.p.getQuaternionFromEuler(spec.orientation)
+        quat = self.p.multiplyTransforms([0, 0, 0], self.p.getQuaternionFromEuler([0, 0, yaw_offset]),
+                                         [0, 0, 0], base)[1]
+        return pos, quat
+
+    def _register(self, obj: SimObject) -> None:
+        if obj.is_target:
+            self.p.setCollisionFilterGroupMask(obj.body, -1, 1 | TARGET_RAY_GROUP, -1)
+        self.objects[obj.body] = obj
+
+    def add_object(self, spec: ObjectSpec, position, orientation) -> SimObject:
+        """Spawn one more object (generators drop objects one at a time)."""
+        obj = spawn(self.p, spec, self.cache_dir, position, orientation)
+        self._register(obj)
+        return obj
+
+    # ------------------------------------------------------------ physics helpers
+    def settle(self, max_time: float | None = None) -> int:
+        """Step until every object is at rest (or the time is up); returns the steps taken."""
+        limit = int((max_time or self.config.settle_time) / self.config.time_step)
+        steps = 0
+        while steps < limit:
+            for _ in range(12):
+                self.p.stepSimulation()
+            steps += 12
+            if steps >= 24 and self._at_rest():
+                break
+        return steps
+
+    def _at_rest(self) -> bool:
+        for body in self.objects:
+            lin, ang = self.p.getBaseVelocity(body)
+            if np.linalg.norm(lin) > self.config.rest_speed or np.linalg.norm(ang) > 0.5:
+                return False
+        return True
+
+    def check_objects(self) -> list[Anomaly]:
+        """Detect objects that left the workspace, fell through the table or exploded; remove them."""
+        found = []
+        ws = self.workspace
+        for body, obj in list(self.objects.items()):
+            pos, _ = self.p.getBasePositionAndOrientation(body)
+            lin, _ = self.p.getBaseVelocity(body)
+            if pos[2] < -0.02:
+                found.append(Anomaly("fell_through", obj.name, f"z = {pos[2]:.3f} m"))
+            elif np.linalg.norm(lin) > 3.0 or pos[2] > ws.z[1] + 0.3:
+                found.append(Anomaly("exploded", obj.name, f"speed {np.linalg.norm(lin):.1f} m/s, z = {pos[2]:.2f} m"))
+            elif not ws.contains_xy(pos[0], pos[1]):
+                found.append(Anomaly("left_workspace", obj.name, f"at x = {pos[0]:.3f}, y = {pos[1]:.3f}"))
+            else:
+                continue
+            self.remove(body)
+        return found
+
+    def remove(self, body: int) -> None:
+        obj = self.objects.pop(body, None)
+        if obj is not None:
+            self.p.removeBody(body)
+            self.removed[body] = obj
+
+    # ------------------------------------------------------------ queries
+    @property
+    def target(self) -> SimObject | None:
+        return next((o for o in self.objects.values() if o.is_target), None)
+
+    def object_by_name(self, name: str) -> SimObject | None:
+        return next((o for o in self.objects.values() if o.name == name), None)
+
+    def pose(self, body: int):
+        return self.p.getBasePositionAndOrientation(body)
+
+    def target_footprint(self) -> np.ndarray:
+        """Heightmap cells under the target (hidden or not), by rays that only hit the target."""
+        ws = self.workspace
+        rows, cols = ws.shape
+        mask = np.zeros((rows, cols), dtype=bool)
+        target = self.target
+        if target is None:
+            return mask
+        lo, hi = self.p.getAABB(target.body, -1)
+        i0, j0 = geometry.world_to_pixel(lo[0], lo[1], ws)
+        i1, j1 = geometry.world_to_pixel(hi[0], hi[1], ws)
+        i0, j0, i1, j1 = max(i0, 0), max(j0, 0), min(i1 + 1, rows - 1), min(j1 + 1, cols - 1)
+        if i1 < i0 or j1 < j0:
+            return mask
+        ii, jj = np.mgrid[i0:i1 + 1, j0:j1 + 1]
+        xs = ws.x[0] + (jj.ravel() + 0.5) * ws.resolution
+        ys = ws.y[0] + (ii.ravel() + 0.5) * ws.resolution
+        top, bottom = hi[2] + 0.01, lo[2] - 0.01
+        hits = []
+        for k in range(0, len(xs), 4000):
+            frm = [[x, y, top] for x, y in zip(xs[k:k + 4000], ys[k:k + 4000])]
+            to = [[x, y, bottom] for x, y in zip(xs[k:k + 4000], ys[k:k + 4000])]
+            hits.extend(self.p.rayTestBatch(frm, to, collisionFilterMask=TARGET_RAY_GROUP))
+        hit = np.array([h[0] == target.body for h in hits])
+        mask[ii.ravel()[hit], jj.ravel()[hit]] = True
+        return mask
+
+    def observe(self, with_truth: bool = True) -> Observation:
+        """Render the camera, project heightmaps and (in simulation) the ground truth."""
+        rgb, depth, seg = render(self.p, self.camera)
+        info = self.camera.info()
+        hms = geometry.project_heightmaps(rgb, depth, info, self.workspace)
+        truth = None
+        if with_truth:
+            ids = set(self.objects)
+            seg_obj = np.where(np.isin(seg, list(ids)), seg, -1) if ids else np.full_like(seg, -1)
+            seg_hm = geometry.project_map(seg_obj, hms.source, fill=-1)
+            target = self.target
+            truth = GroundTruth(segmentation=seg_obj, seg_heightmap=seg_hm,
+                                target_id=target.body if target else None,
+                                target_footprint=self.target_footprint(), object_ids=sorted(ids))
+        return Observation(rgb=rgb, depth=depth, camera=info, heightmaps=hms, workspace=self.workspace,
+                           reference=self.reference, truth=truth)
+
+    # ------------------------------------------------------------ acting
+    def step(self, action: Action, depth_hm: np.ndarray | None = None) -> StepResult:
+        """Execute a PUSH or GRASP; its pose comes from the current heightmap."""
+        if depth_hm is None:
+            depth_hm = self.observe(with_truth=False).heightmaps.depth
+        position, theta = geometry.action_pose(action, depth_hm, self.workspace)
+        res = self.workspace.resolution
+        if action.primitive == Primitive.PUSH:
+            surface = geometry.local_height(depth_hm, action.i, action.j, max(1, int(round(0.004 / res))))
+            outcome = push(self.mover, position, theta, surface)
+        else:
+            surface = geometry.local_height(depth_hm, action.i, action.j, max(1, int(round(0.004 / res))))
+            outcome = grasp(self.mover, position, theta, surface, list(self.objects))
+        result = StepResult(action, outcome)
+        if outcome.held_body is not None:
+            obj = self.objects[outcome.held_body]
+            result.grasped, result.grasped_target = obj.name, obj.is_target
+            self.remove(outcome.held_body)
+        self.mover.set_opening(self.config.hand.max_opening, 0.05)
+        self.mover.go_home()
+        self.settle()
+        result.anomalies = self.check_objects()
+        return result
+
+    # ------------------------------------------------------------ reference image
+    def render_reference(self, rng: np.random.Generator) -> np.ndarray | None:
+        """The target alone on the table in another pose, seen from above, cropped square."""
+        scene = self.scene
+        if scene is None:
+            return None
+        ref = scene.reference
+        if ref.mode == "image" and ref.image:
+            import cv2
+
+            img = cv2.imread(ref.image, cv2.IMREAD_COLOR)
+            if img is None:
+                from iosg_cli.errors import SceneError
+
+                raise SceneError("cannot read the reference image", source=ref.image, field="reference.image",
+                                 fix="give a PNG or JPEG file")
+            return cv2.resize(cv2.cvtColor(img, cv2.COLOR_BGR2RGB), (ref.size, ref.size))
+        target = self.target
+        if target is None or target.spec is None:
+            return None
+        yaw = ref.yaw if ref.yaw is not None else float(rng.uniform(-math.pi, math.pi))
+        return render_object_alone(target.spec, yaw, ref.size, self.cache_dir, self.config.table_color)
+
+
+def render_object_alone(spec: ObjectSpec, yaw: float, size: int, cache_dir: Path,
+                        table_color=(0.33, 0.33, 0.35)) -> np.ndarray:
+    """Render one object alone at yaw ``yaw`` and crop a square image around it."""
+    import cv2
+
+    client = direct_client()
+    try:
+        half = [0.3, 0.3, 0.025]
+        col = client.createCollisionShape(pb.GEOM_BOX, halfExtents=half)
+        vis = client.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=[*table_color, 1])
+        client.createMultiBody(0, col, vis, basePosition=[0, 0, -0.025])
+        obj = spawn(client, spec, cache_dir, (0, 0, 0.0), client.getQuaternionFromEuler([0, 0, 0]))
+        base = spec.quaternion if spec.quaternion is not None else client.getQuaternionFromEuler(spec.orientation)
+        quat = client.multiplyTransforms([0, 0, 0], client.getQuaternionFromEuler([0, 0, yaw]), [0, 0, 0], base)[1]
+        client.resetBasePositionAndOrientation(obj.body, [0, 0, obj.half_height + 0.001], quat)
+        cam = CameraSpec(eye=(0.0, 0.0, 0.45), target=(0.0, 0.0, 0.0), up=(1.0, 0.0, 0.0), fov_deg=30.0,
+                         width=256, height=256)
+        rgb, _, seg = render(client, cam)
+    finally:
+        client.disconnect()
+    ys, xs = np.nonzero(seg == obj.body)
+    if len(xs) == 0:
+        return cv2.resize(rgb, (size, size))
+    cx, cy = (xs.min() + xs.max()) / 2, (ys.min() + ys.max()) / 2
+    half_side = max(xs.max() - xs.min(), ys.max() - ys.min()) / 2 * 1.25 + 4
+    x0, x1 = int(max(0, cx - half_side)), int(min(rgb.shape[1], cx + half_side))
+    y0, y1 = int(max(0, cy - half_side)), int(min(rgb.shape[0], cy + half_side))
+    return cv2.resize(rgb[y0:y1, x0:x1], (size, size), interpolation=cv2.INTER_AREA)
+
+
+__all__ = ["TabletopEnv", "SimConfig", "StepResult", "LoadReport", "Anomaly", "render_object_alone", "parse_color"]
