@@ -2,5 +2,5 @@
 
 from iosg_cli.sim.client import _silenced_stdout
 
-with _silenced_stdout():   # pybullet prints its build time on import
+with _silenced_stdout():   # pybullet prints its build time on import (when stdout is a terminal)
     import pybullet  # noqa: F401

@@ -8,6 +8,22 @@ from contextlib import contextmanager
 
 
 
+def mute_native_stdout() -> None:
+    """Send file descriptor 1 to /dev/null from now on.
+
+    pybullet's C code prints (its build time, 'argv[0]=') into a buffer that
+    is flushed when the process exits; command-line entry points call this
+    after their own output so those lines never reach the user.
+    """
+    try:
+        sys.stdout.flush()
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, 1)
+        os.close(devnull)
+    except (OSError, ValueError):
+        pass
+
+
 @contextmanager
 def _silenced_stdout():
     try:

@@ -7,6 +7,7 @@ nothing about tasks or policies: those read its observations and ground truth.
 from __future__ import annotations
 
 import math
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -133,7 +134,13 @@ class TabletopEnv:
         self._reset_world()
         specs = list(objects if objects is not None else scene.objects)
         report = LoadReport()
-        if specs:
+        if not specs and scene.generator is not None:
+            from iosg_cli.scene.generators import sample_objects
+
+            for spec in sample_objects(scene.generator, scene.workspace, rng):
+                self.add_object(spec, spec.position, self.p.getQuaternionFromEuler(spec.orientation))
+                self.settle(0.4)
+        elif specs:
             placed = []
             for spec in specs:
                 pos, quat = self._jittered_pose(spec, rng, scene)
@@ -289,14 +296,8 @@ class TabletopEnv:
         """Execute a PUSH or GRASP; its pose comes from the current heightmap."""
         if depth_hm is None:
             depth_hm = self.observe(with_truth=False).heightmaps.depth
-        position, theta = geometry.action_pose(action, depth_hm, self.workspace)
-        res = self.workspace.resolution
-        if action.primitive == Primitive.PUSH:
-            surface = geometry.local_height(depth_hm, action.i, action.j, max(1, int(round(0.004 / res))))
-            outcome = push(self.mover, position, theta, surface)
-        else:
-            surface = geometry.local_height(depth_hm, action.i, action.j, max(1, int(round(0.004 / res))))
-            outcome = grasp(self.mover, position, theta, surface, list(self.objects))
+        position, theta, surface = self.action_geometry(action, depth_hm)
+        outcome = self.execute(action.primitive, position, theta, surface)
         result = StepResult(action, outcome)
         if outcome.held_body is not None:
             obj = self.objects[outcome.held_body]
@@ -307,6 +308,47 @@ class TabletopEnv:
         self.settle()
         result.anomalies = self.check_objects()
         return result
+
+    def action_geometry(self, action: Action, depth_hm: np.ndarray) -> tuple[np.ndarray, float, float]:
+        """(position, theta, local surface height) of an action on a heightmap."""
+        position, theta = geometry.action_pose(action, depth_hm, self.workspace)
+        radius = max(1, int(round(0.004 / self.workspace.resolution)))
+        return position, theta, geometry.local_height(depth_hm, action.i, action.j, radius)
+
+    def execute(self, primitive: Primitive, position, theta: float, surface: float) -> PrimitiveOutcome:
+        """Run a primitive at a world position without any bookkeeping (used by ``step`` and lookahead)."""
+        if primitive == Primitive.PUSH:
+            return push(self.mover, position, theta, surface)
+        return grasp(self.mover, position, theta, surface, list(self.objects))
+
+    @contextmanager
+    def lookahead(self):
+        """Try things and undo them: the physics state is restored on exit."""
+        state = self.p.saveState()
+        saved = (self.mover.pos.copy(), self.mover.yaw, self.mover.opening)
+        try:
+            yield self
+        finally:
+            self.p.restoreState(stateId=state)
+            self.p.removeState(state)
+            self.mover.pos, self.mover.yaw, self.mover.opening = saved
+            self.mover.go_home()
+
+    def visible_target_pixels(self) -> int:
+        """Heightmap pixels where the camera sees the target."""
+        target = self.target
+        if target is None:
+            return 0
+        rgb, depth, seg = render(self.p, self.camera)
+        hms = geometry.project_heightmaps(rgb, depth, self.camera.info(), self.workspace)
+        return int((geometry.project_map(seg, hms.source, fill=-1) == target.body).sum())
+
+    def world_points(self, body: int) -> np.ndarray:
+        """An object's collision points in the world frame."""
+        obj = self.objects[body]
+        pos, quat = self.p.getBasePositionAndOrientation(body)
+        rot = np.array(self.p.getMatrixFromQuaternion(quat)).reshape(3, 3)
+        return obj.local_points @ rot.T + np.array(pos)
 
     # ------------------------------------------------------------ reference image
     def render_reference(self, rng: np.random.Generator) -> np.ndarray | None:

@@ -1,0 +1,1 @@
+"""Running trials of a policy on scenes and reporting success rates."""
