@@ -316,6 +316,10 @@ def scene_from_dict(data: Any, path: Path | None = None) -> Scene:
 
 
 def _clean(value):
+    import numpy as np
+
+    if isinstance(value, np.generic):
+        value = value.item()
     if isinstance(value, tuple):
         return [_clean(v) for v in value]
     if isinstance(value, list):
@@ -325,6 +329,17 @@ def _clean(value):
     if isinstance(value, float):
         return round(value, 6)
     return value
+
+
+def color_to_yaml(color) -> str | list[int]:
+    """A palette name when the colour is one, else [r, g, b] in 0-255."""
+    from iosg_cli.scene.colors import PALETTE
+
+    rgb = tuple(int(round(float(c) * 255)) for c in color)
+    for name, value in PALETTE.items():
+        if value == rgb and name != "gray":
+            return name
+    return list(rgb)
 
 
 def scene_to_dict(scene: Scene) -> dict:
@@ -356,6 +371,9 @@ def scene_to_dict(scene: Scene) -> dict:
                 continue
             if f.name == "texture":
                 value = {k: v for k, v in asdict(value).items() if v is not None}
+                value["colors"] = [color_to_yaml(c) for c in value["colors"]]
+            if f.name == "color":
+                value = color_to_yaml(value)
             item[f.name] = _clean(value)
         if "position" not in item:
             item["position"] = _clean(obj.position)

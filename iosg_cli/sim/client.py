@@ -26,21 +26,28 @@ def mute_native_stdout() -> None:
 
 @contextmanager
 def _silenced_stdout():
+    """Silence file descriptors 1 and 2 (C-level prints) for the duration of the block."""
+    saved = []
     try:
-        fd = sys.stdout.fileno()
-    except (AttributeError, ValueError, OSError):
+        sys.stdout.flush()
+        sys.stderr.flush()
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        for fd in (1, 2):
+            saved.append((fd, os.dup(fd)))
+            os.dup2(devnull, fd)
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):
+        for fd, copy in saved:
+            os.dup2(copy, fd)
+            os.close(copy)
         yield
         return
-    sys.stdout.flush()
-    saved = os.dup(fd)
-    devnull = os.open(os.devnull, os.O_WRONLY)
     try:
-        os.dup2(devnull, fd)
         yield
     finally:
-        os.dup2(saved, fd)
-        os.close(saved)
-        os.close(devnull)
+        for fd, copy in saved:
+            os.dup2(copy, fd)
+            os.close(copy)
 
 
 def direct_client():

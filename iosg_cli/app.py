@@ -1,0 +1,68 @@
+"""The ``iosg`` command: a typer root with one thin module per command."""
+
+from __future__ import annotations
+
+import sys
+
+import typer
+
+from iosg_cli import __version__
+from iosg_cli.commands import scenes as scenes_cmd
+from iosg_cli.commands.eval import eval_command
+
+app = typer.Typer(
+    name="iosg",
+    help="Image-driven object searching and grasping: simulate scenes, run policies, report success rates.",
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    add_completion=False,
+)
+app.add_typer(scenes_cmd.app, name="scenes")
+app.command("eval")(eval_command)
+
+
+def _version(value: bool):
+    if value:
+        typer.echo(f"iosg {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def root(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                      help="Print the version and exit.")):
+    """iosg command-line tool."""
+
+
+def main() -> None:
+    """Entry point: user errors become a clear message and exit code 2."""
+    from iosg_cli.errors import IosgError
+
+    code = 0
+    try:
+        app(standalone_mode=False)
+    except IosgError as exc:
+        from iosg_cli.commands.ui import err_console
+
+        err_console.print(f"[red]error:[/] {exc}", highlight=False)
+        code = 2
+    except typer.Exit as exc:
+        code = exc.exit_code
+    except typer.Abort:
+        code = 130
+    except Exception as exc:  # click usage errors
+        import click
+
+        if isinstance(exc, click.ClickException):
+            exc.show()
+            code = exc.exit_code
+        else:
+            raise
+    finally:
+        from iosg_cli.sim.client import mute_native_stdout
+
+        mute_native_stdout()
+    sys.exit(code)
+
+
+if __name__ == "__main__":
+    main()

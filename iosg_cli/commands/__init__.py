@@ -1,0 +1,1 @@
+"""One thin typer module per command; the logic lives in the library."""

@@ -1,0 +1,1 @@
+"""Learned models (TSN, DQN, classifiers): configuration_*.py + modeling_*.py each."""

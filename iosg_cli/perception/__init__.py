@@ -1,0 +1,1 @@
+"""Perception: segmentation and similarity backends (built in a later release)."""

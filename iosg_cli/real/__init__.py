@@ -1,0 +1,1 @@
+"""Camera and robot drivers for run-real, and calibration."""

@@ -1,0 +1,33 @@
+"""The scenes shipped with iosg (the repository's scenes/ folder, installed with the package)."""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+GROUPS = ("coordination", "exploration", "confusing", "training")
+TEST_GROUPS = ("coordination", "exploration", "confusing")
+
+
+def shipped_root() -> Path:
+    return Path(str(resources.files("iosg_cli.shipped_scenes")))
+
+
+def shipped_scene_files(group: str | None = None) -> list[Path]:
+    root = shipped_root()
+    folders = [root / group] if group else [root / g for g in TEST_GROUPS]
+    return sorted(p for f in folders if f.is_dir() for p in f.glob("*.yaml"))
+
+
+def resolve_shipped(name: str) -> list[Path] | None:
+    """'coordination', 'exploration/exp-01' or 'all' -> shipped scene files (None if no match)."""
+    root = shipped_root()
+    if name == "all":
+        return shipped_scene_files()
+    if (root / name).is_dir():
+        return sorted((root / name).glob("*.yaml"))
+    for candidate in (root / name, root / f"{name}.yaml"):
+        if candidate.is_file():
+            return [candidate]
+    matches = sorted(root.glob(f"*/{name}.yaml"))
+    return matches or None

@@ -1,0 +1,1 @@
+"""Training loops, replay buffers and checkpoints."""
