@@ -166,7 +166,7 @@ class HeuristicPolicy:
             for r in range(self.K):
                 theta = geometry.rotation_angle(r, self.K)
                 d = np.array([math.cos(theta), math.sin(theta)])
-                reach = float((pts - centre) @ -d).max()
+                reach = float(((pts - centre) @ -d).max())
                 starts = [centre - d * (reach + 0.012)]
                 if body == target.body:
                     n = np.array([-d[1], d[0]])

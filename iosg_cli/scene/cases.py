@@ -32,7 +32,7 @@ def _on_table(shape: str, size, x, y, yaw, name, color, target=False, texture=No
                       orientation=(0.0, 0.0, round(yaw, 4)), target=target)
 
 
-def _ring(rng, centre, target_r, shapes, n, color, prefix, gap=(0.0, 0.006)) -> list[ObjectSpec]:
+def _ring(rng, centre, target_r, shapes, n, color, prefix, gap=(0.0, 0.004)) -> list[ObjectSpec]:
     """Obstacles packed around a point, at random angles, almost touching."""
     specs, angles = [], np.sort(rng.uniform(0, 2 * math.pi, n))
     angles = (angles + np.linspace(0, 2 * math.pi, n, endpoint=False)) / 2
@@ -59,7 +59,7 @@ def _sample(kind: str, rng: np.random.Generator) -> list[ObjectSpec]:
         t_size = DEFAULT_SIZES[t_shape]
         target = _on_table(t_shape, t_size, *centre, float(rng.uniform(-math.pi, math.pi)), "target", t_color, True)
         t_r = 0.5 * min(t_size[0], t_size[1])
-        n = int(rng.integers(4, 7))
+        n = int(rng.integers(5, 8))
         specs = [target] + _ring(rng, centre, t_r, SHAPES, n, grey, "obstacle")
         if rng.random() < 0.5:   # one object resting across the target's edge
             shape = ("cuboid", "cube")[int(rng.integers(2))]
@@ -74,9 +74,11 @@ def _sample(kind: str, rng: np.random.Generator) -> list[ObjectSpec]:
             specs += _distractors(rng, centre, t_shape, t_color_name)
         return specs
     # exploration: the target hides under an arch or a roof, with other clusters around
-    t_size = (0.022, 0.022, 0.022)
+    # a cuboid lying along the arch's tunnel (or between the roof's pillars), large enough to
+    # exceed the 8 cm^2 visibility bar once uncovered
+    t_size = (0.024, 0.045, 0.024)
     yaw = float(rng.uniform(-math.pi, math.pi))
-    target = _on_table("cube", t_size, *centre, yaw, "target", t_color, True)
+    target = _on_table("cuboid", t_size, *centre, yaw, "target", t_color, True)
     if rng.random() < 0.5:
         a_size = (0.10, 0.05, 0.05)
         cover = [_on_table("arch", a_size, *centre, yaw, "arch", grey)]
@@ -132,7 +134,7 @@ def check_case(scene: Scene, kind: str) -> tuple[bool, str]:
         clusters = count_clusters(obs.heightmaps.depth)
     if kind == "exploration":
         return visible.sum() == 0 and clusters >= 2, f"target hidden, {clusters} clusters"
-    ok = 0.25 <= frac and visible.sum() > 200 and r_b >= 0.3
+    ok = 0.25 <= frac and visible.sum() > 200 and r_b >= 0.4
     return ok, f"target {100 * frac:.0f} % visible, border occupancy {r_b:.2f}"
 
 

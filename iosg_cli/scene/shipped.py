@@ -10,6 +10,10 @@ TEST_GROUPS = ("coordination", "exploration", "confusing")
 
 
 def shipped_root() -> Path:
+    """scenes/ of a source checkout, else the copy installed as ``iosg_cli.shipped_scenes``."""
+    checkout = Path(__file__).resolve().parents[2] / "scenes"
+    if (checkout / "coordination").is_dir():
+        return checkout
     return Path(str(resources.files("iosg_cli.shipped_scenes")))
 
 

@@ -48,7 +48,7 @@ def load_trimesh(path: Path):
     import trimesh
 
     try:
-        mesh = trimesh.load(str(path), force="mesh", process=True)
+        mesh = trimesh.load(str(path), force="mesh", process=True, skip_materials=True)
     except Exception as exc:  # trimesh raises many types for bad files
         raise SimulationError(f"cannot read mesh: {exc}", source=str(path),
                               fix="give an OBJ, STL or PLY file with at least one face") from None
@@ -71,7 +71,7 @@ def prepare_mesh(path: str | Path, scale: float = 1.0, cache_dir: Path | None = 
     """Normalise a mesh file and decompose it if concave; results are cached."""
     path = Path(path)
     cache = Path(cache_dir or default_cache_dir()) / "meshes"
-    key = _digest(path, f"{scale}:{recenter}:{auto_units}:v1")
+    key = _digest(path, f"{scale}:{recenter}:{auto_units}:v2")
     visual, collision = cache / f"{key}.obj", cache / f"{key}-collision.obj"
     mesh = load_trimesh(path)
     factor = scale * (mesh_unit_scale(float(mesh.extents.max())) if auto_units else 1.0)
@@ -86,7 +86,7 @@ def prepare_mesh(path: str | Path, scale: float = 1.0, cache_dir: Path | None = 
         if convex:
             _atomic_export(mesh, collision)
         else:
-            _vhacd(visual, collision)
+            decompose(mesh, visual, collision)
     return PreparedMesh(visual, collision, np.asarray(mesh.vertices, dtype=np.float64), volume, convex)
 
 
@@ -102,6 +102,30 @@ def _atomic_export(mesh, target: Path) -> None:
             os.unlink(tmp)
 
 
+def decompose(mesh, source: Path, target: Path) -> None:
+    """Convex parts of a concave mesh as a multi-object OBJ (pybullet makes one hull per object).
+
+    CoACD (collision-aware decomposition) keeps openings such as an arch's;
+    pybullet's VHACD is the fallback when CoACD is not installed.
+    """
+    try:
+        import coacd
+    except ImportError:
+        _vhacd(source, target)
+        return
+    coacd.set_log_level("error")
+    parts = coacd.run_coacd(coacd.Mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces)), threshold=0.02, seed=0)
+    lines, offset = [], 0
+    for k, (verts, faces) in enumerate(parts):
+        lines.append(f"o part{k}")
+        lines += [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in verts]
+        lines += [f"f {a + 1 + offset} {b + 1 + offset} {c + 1 + offset}" for a, b, c in faces]
+        offset += len(verts)
+    from iosg_cli.fileio import atomic_write_text
+
+    atomic_write_text(target, "\n".join(lines) + "\n")
+
+
 def _vhacd(source: Path, target: Path) -> None:
     """Convex decomposition with pybullet's VHACD, written atomically."""
     import pybullet as pb
@@ -115,11 +139,11 @@ def _vhacd(source: Path, target: Path) -> None:
 
         with _silenced_stdout():
             client = pb.connect(pb.DIRECT)
-        try:
-            pb.vhacd(str(source), tmp, log, resolution=200000, concavity=0.0015, maxNumVerticesPerCH=64,
-                     minVolumePerCH=0.0001, physicsClientId=client)
-        finally:
-            pb.disconnect(client)
+            try:
+                pb.vhacd(str(source), tmp, log, resolution=200000, concavity=0.0015, maxNumVerticesPerCH=64,
+                         minVolumePerCH=0.0001, physicsClientId=client)
+            finally:
+                pb.disconnect(client)
         if os.path.getsize(tmp) == 0:
             raise SimulationError("convex decomposition produced nothing", source=str(source),
                                   fix="check that the mesh is closed and not degenerate")

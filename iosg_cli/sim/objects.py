@@ -137,7 +137,7 @@ def urdf_points(client, body: int) -> np.ndarray:
             try:
                 import trimesh
 
-                cand = np.asarray(trimesh.load(name, force="mesh").vertices) * np.array(dims)
+                cand = np.asarray(trimesh.load(name, force="mesh", skip_materials=True).vertices) * np.array(dims)
             except Exception:
                 lo, hi = client.getAABB(body, -1)
                 cand = np.array([lo, hi]) - np.array(client.getBasePositionAndOrientation(body)[0])

@@ -182,3 +182,83 @@ def block_files(mesh: BlockMesh, cache_dir: Path) -> tuple[Path, Path]:
     if not collision.exists():
         atomic_write_text(collision, _obj_text(mesh.parts, separate=True))
     return visual, collision
+
+
+# ---------------------------------------------------------------- watertight meshes
+
+def _ear_clip(poly: np.ndarray) -> list[tuple[int, int, int]]:
+    """Triangulate a simple counter-clockwise polygon (n, 2) by ear clipping."""
+    idx = list(range(len(poly)))
+    tris = []
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    def inside(p, a, b, c):
+        return cross(a, b, p) >= -1e-12 and cross(b, c, p) >= -1e-12 and cross(c, a, p) >= -1e-12
+
+    guard = 0
+    while len(idx) > 3 and guard < 10000:
+        guard += 1
+        for k in range(len(idx)):
+            i0, i1, i2 = idx[k - 1], idx[k], idx[(k + 1) % len(idx)]
+            a, b, c = poly[i0], poly[i1], poly[i2]
+            if cross(a, b, c) <= 1e-12:
+                continue
+            if any(inside(poly[m], a, b, c) for m in idx if m not in (i0, i1, i2)):
+                continue
+            tris.append((i0, i1, i2))
+            idx.pop(k)
+            break
+    tris.append(tuple(idx))
+    return tris
+
+
+def block_profile(shape: str, size, segments: int = 24) -> tuple[np.ndarray, str, float]:
+    """(outline polygon, extrusion axis, depth) of a block: its exact outer surface."""
+    sx, sy, sz = size
+    if shape in ("cube", "cuboid"):
+        return _rect(sx, sz), "y", sy
+    if shape == "cylinder":
+        t = np.linspace(0, 2 * math.pi, segments, endpoint=False)
+        return np.column_stack([sx / 2 * np.cos(t), sy / 2 * np.sin(t)]), "z", sz
+    if shape == "half_cylinder":
+        t = np.linspace(0, math.pi, segments // 2 + 1)
+        return np.column_stack([sx / 2 * np.cos(t), -sz / 2 + sz * np.sin(t)]), "y", sy
+    if shape == "triangle":
+        return np.array([[-sx / 2, -sz / 2], [sx / 2, -sz / 2], [0.0, sz / 2]]), "y", sy
+    width, height = arch_opening(size)
+    r = width / 2
+    bottom, top = -sz / 2, sz / 2
+    t = np.linspace(math.pi, 0.0, max(4, segments // 3) + 1)
+    arc = np.column_stack([r * np.cos(t), bottom + height - r + r * np.sin(t)])
+    poly = np.concatenate([[[-sx / 2, bottom], [-r, bottom]], arc, [[r, bottom], [sx / 2, bottom],
+                                                                     [sx / 2, top], [-sx / 2, top]]])
+    return poly, "y", sy
+
+
+def watertight_obj(shape: str, size=None) -> str:
+    """OBJ text of a block as one closed surface (as mesh files from other block sets are)."""
+    size = size or DEFAULT_SIZES[shape]
+    poly, axis, depth = block_profile(shape, size)
+    n = len(poly)
+    lo, hi = -depth / 2, depth / 2
+    if axis == "y":
+        verts = [(x, lo, z) for x, z in poly] + [(x, hi, z) for x, z in poly]
+    else:
+        verts = [(x, y, lo) for x, y in poly] + [(x, y, hi) for x, y in poly]
+    faces = []
+    for a, b, c in _ear_clip(poly):
+        faces += [(a, c, b), (a + n, b + n, c + n)]
+    for k in range(n):
+        k2 = (k + 1) % n
+        faces += [(k, k2, k2 + n), (k, k2 + n, k + n)]
+    verts = np.array(verts)
+    # orient by the sign of the enclosed volume
+    tri = verts[np.array(faces)]
+    vol = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum()
+    if vol < 0:
+        faces = [(a, c, b) for a, b, c in faces]
+    lines = [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in verts]
+    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in faces]
+    return "\n".join(lines) + "\n"
