@@ -131,3 +131,17 @@ def generate(kind: str = typer.Argument(..., help="coordination, exploration or 
         path = out_dir / f"{scene.name}.yaml"
         atomic_write_text(path, dump_scene(scene))
         console.print(f"wrote {path}: {scene.description}")
+
+
+@app.command("export-gti")
+def export_gti(scene: str = typer.Argument(..., help="A scene file or shipped scene name."),
+               out: Path = typer.Option(..., "--out", "-o", help="Case file (.txt) to write."),
+               mesh_dir: Path = typer.Option(..., "--mesh-dir", help="Folder for the block meshes it uses.")):
+    """Write a scene of project blocks in the GTI / VPG test-case format (with its meshes)."""
+    from iosg_cli.commands.eval import expand_scenes
+    from iosg_cli.scene.gti_export import export_gti_case
+    from iosg_cli.scene.loader import load_scene
+
+    path = expand_scenes([scene])[0]
+    export_gti_case(load_scene(path), out, mesh_dir)
+    console.print(f"wrote {out} (meshes in {mesh_dir})")

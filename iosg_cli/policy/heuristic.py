@@ -24,7 +24,7 @@ from iosg_cli.types import Action, Observation, Primitive
 @dataclass(frozen=True)
 class HeuristicConfig:
     max_grasp_tries: int = 4        # grasp candidates simulated per decision
-    max_push_tries: int = 12        # push candidates simulated per decision
+    max_push_tries: int = 16        # push candidates simulated per decision
     grasps_after_push: int = 2      # grasp candidates tried after each simulated push
     neighbour_distance: float = 0.03
     finger_margin: float = 0.012    # the jaw must open this much wider than the object
@@ -159,7 +159,7 @@ class HeuristicPolicy:
             close = env.p.getClosestPoints(target.body, body, self.config.neighbour_distance)
             if close:
                 subjects.append((body, 1.5 if self._covers(body, obs) else 1.0))
-        cands = []
+        per_subject: dict[int, list[_Candidate]] = {}
         for body, weight in subjects:
             pts = env.world_points(body)[:, :2]
             centre = (pts.max(axis=0) + pts.min(axis=0)) / 2
@@ -180,8 +180,17 @@ class HeuristicPolicy:
                     away = 1.0 if body == target.body else float(np.dot(d, centre - t_centre) /
                                                                (np.linalg.norm(centre - t_centre) + 1e-9))
                     prior = weight * (1.0 + away) - 20.0 * max(landing - 0.01, 0.0)
-                    cands.append(_Candidate(Action(Primitive.PUSH, r, pix[0], pix[1], self.K), prior))
-        cands.sort(key=lambda c: -c.prior)
+                    per_subject.setdefault(body, []).append(
+                        _Candidate(Action(Primitive.PUSH, r, pix[0], pix[1], self.K), prior))
+        # best few of every subject first, so the target and each neighbour get tried
+        for group in per_subject.values():
+            group.sort(key=lambda c: -c.prior)
+        cands = []
+        depth_rank = 0
+        while any(depth_rank < len(g) for g in per_subject.values()):
+            layer = [g[depth_rank] for g in per_subject.values() if depth_rank < len(g)]
+            cands.extend(sorted(layer, key=lambda c: -c.prior))
+            depth_rank += 1
         return cands
 
     def _covers(self, body: int, obs: Observation) -> bool:
@@ -201,8 +210,12 @@ class HeuristicPolicy:
         target = env.target.body
         pos, theta, surface = env.action_geometry(action, depth)
         with env.lookahead():
+            before = {b: np.array(env.pose(b)[0]) for b in env.objects}
             env.execute(Primitive.PUSH, pos, theta, surface)
             env.settle(1.0)
+            moved = max(float(np.linalg.norm(np.array(env.pose(b)[0]) - p)) for b, p in before.items())
+            if moved < 0.005:
+                return -0.5          # the push touched nothing
             t_pos, _ = env.pose(target)
             if not env.workspace.contains_xy(t_pos[0], t_pos[1]) or t_pos[2] < -0.02:
                 return -1.0
@@ -255,13 +268,13 @@ class HeuristicPolicy:
                 gaps.append((max(c[8], 0.0), d / norm if norm > 1e-6 else np.zeros(2)))
         if not gaps:
             return 1.0
-        best = 0.0
+        scores = []
         for r in range(self.K // 2):
             theta = geometry.rotation_angle(r, self.K)
             a = np.array([math.cos(theta), math.sin(theta)])
-            side = min([g for g, n in gaps if abs(float(n @ a)) > 0.5] or [0.04])
-            best = max(best, min(side, 0.03) / 0.03)
-        return best
+            sides = [min([g for g, n in gaps if float(n @ a) * s > 0.5] or [0.03]) for s in (1.0, -1.0)]
+            scores.append(min(min(sides), 0.03) / 0.03)
+        return 0.75 * max(scores) + 0.25 * float(np.mean(scores))
 
 
 @POLICIES.register("heuristic")
