@@ -39,7 +39,9 @@ def main() -> None:
 
     code = 0
     try:
-        app(standalone_mode=False)
+        returned = app(standalone_mode=False)
+        if isinstance(returned, int):
+            code = returned
     except IosgError as exc:
         from iosg_cli.commands.ui import err_console
 

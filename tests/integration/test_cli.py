@@ -1,0 +1,108 @@
+"""The iosg command as users run it (subprocesses of the installed entry point module)."""
+
+import json
+import subprocess
+import sys
+import zipfile
+
+import cv2
+import pytest
+
+from iosg_cli import __version__
+from iosg_cli.scene.shipped import shipped_root
+
+
+def iosg(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "iosg_cli", *args], capture_output=True, text=True, cwd=cwd)
+
+
+def test_version_and_help():
+    res = iosg("--version")
+    assert res.returncode == 0 and res.stdout.strip() == f"iosg {__version__}"
+    for cmd in (["--help"], ["eval", "--help"], ["scenes", "--help"], ["scenes", "validate", "--help"],
+                ["scenes", "render", "--help"], ["scenes", "import-gti", "--help"], ["scenes", "list", "--help"],
+                ["scenes", "generate", "--help"], ["scenes", "export-gti", "--help"]):
+        res = iosg(*cmd)
+        assert res.returncode == 0, cmd
+        assert "Usage" in res.stdout
+
+
+def test_eval_heuristic_on_a_shipped_scene_writes_json(tmp_path):
+    out = tmp_path / "results.json"
+    record = tmp_path / "rec"
+    res = iosg("eval", str(shipped_root() / "coordination" / "coordination-02.yaml"), "--policy", "heuristic",
+               "--trials", "2", "--seed", "3", "--out", str(out), "--record", str(record))
+    assert res.returncode == 0, res.stderr
+    report = json.loads(out.read_text())
+    assert report["policy"] == "heuristic"
+    case = report["cases"][0]
+    assert case["scene"] == "coordination-02" and case["task"] == "coordination" and case["trials"] == 2
+    assert 0.0 <= case["success_rate"] <= 1.0 and 1.0 <= case["mean_motions"] <= 5.0
+    assert report["overall"]["trials"] == 2
+    assert "coordination-02" in res.stdout and "overall" in res.stdout
+    pngs = sorted(record.rglob("step_*.png"))
+    assert pngs and cv2.imread(str(pngs[0])) is not None
+
+
+def test_parallel_workers_give_the_serial_results(tmp_path):
+    scene = str(shipped_root() / "coordination" / "coordination-04.yaml")
+    runs = []
+    for workers in (1, 2):
+        out = tmp_path / f"w{workers}.json"
+        assert iosg("eval", scene, "--policy", "random", "--trials", "2", "--seed", "5", "--workers", str(workers),
+                    "--out", str(out)).returncode == 0
+        trials = json.loads(out.read_text())["trial_results"]
+        for t in trials:
+            t.pop("seconds")
+        runs.append(trials)
+    assert runs[0] == runs[1]
+
+
+@pytest.mark.parametrize("edit, expect", [
+    (("color: violet", "color: not-a-colour"), "unknown colour"),
+    (("shape: triangle", "shape: blob"), "unknown value 'blob'"),
+    (("  target: true\n", "  target: true\n  mass_kg: 1\n"), "unknown field 'mass_kg'"),
+])
+def test_malformed_scenes_fail_clearly_through_the_cli(tmp_path, edit, expect):
+    text = (shipped_root() / "coordination" / "coordination-01.yaml").read_text()
+    assert edit[0] in text
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text.replace(edit[0], edit[1], 1))
+    for args in (["scenes", "validate", str(bad)], ["eval", str(bad), "--trials", "1", "--out", str(tmp_path / "r.json")]):
+        res = iosg(*args)
+        assert res.returncode != 0
+        assert expect in res.stderr and str(bad) in res.stderr and "fix:" in res.stderr
+    assert not (tmp_path / "r.json").exists()
+
+
+def test_unknown_policy_and_missing_scene(tmp_path):
+    res = iosg("eval", "coordination", "--policy", "nope", "--out", str(tmp_path / "r.json"))
+    assert res.returncode == 2 and "unknown policy 'nope'" in res.stderr and "heuristic" in res.stderr
+    res = iosg("eval", str(tmp_path / "missing.yaml"))
+    assert res.returncode == 2 and "no scene file matches" in res.stderr
+
+
+def test_render_writes_a_picture(tmp_path):
+    out = tmp_path / "scene.png"
+    res = iosg("scenes", "render", "exploration-01", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    img = cv2.imread(str(out))
+    assert img.shape[0] == 280 and img.shape[1] > 4 * 280
+
+
+def test_validate_and_list_shipped():
+    res = iosg("scenes", "validate", str(shipped_root()))
+    assert res.returncode == 0 and res.stdout.count("ok") >= 20
+    res = iosg("scenes", "list")
+    assert res.returncode == 0 and "exploration-04" in res.stdout
+
+
+def test_wheel_carries_the_scenes(tmp_path, root):
+    res = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
+                          "-w", str(tmp_path), str(root)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    wheel = next(tmp_path.glob("iosg-*.whl"))
+    names = zipfile.ZipFile(wheel).namelist()
+    assert sum(n.startswith("iosg_cli/shipped_scenes/coordination/") for n in names) == 8
+    assert sum(n.startswith("iosg_cli/shipped_scenes/training/") for n in names) >= 3
+    assert "iosg_cli/app.py" in names

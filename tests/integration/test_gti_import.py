@@ -1,0 +1,86 @@
+"""The importer turns a text case into the right poses, seen in the heightmap."""
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from iosg_cli.scene.loader import load_scene
+from iosg_cli.sim.env import TabletopEnv
+from iosg_cli.sim.shapes import watertight_obj
+
+
+def iosg(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "iosg_cli", *args], capture_output=True, text=True, **kw)
+
+
+@pytest.fixture
+def mesh_dir(tmp_path):
+    meshes = tmp_path / "meshes"
+    meshes.mkdir()
+    (meshes / "bar.obj").write_text(watertight_obj("cuboid", (0.08, 0.04, 0.03)))
+    # the same block written in millimetres, as some block sets are
+    mm = "\n".join(" ".join([parts[0]] + [f"{1000 * float(v):.3f}" for v in parts[1:]]) if parts[0] == "v"
+                   else line for line in watertight_obj("cube", (0.04, 0.04, 0.04)).splitlines()
+                   if (parts := line.split()))
+    (meshes / "cube_mm.obj").write_text(mm + "\n")
+    (meshes / "arch.obj").write_text(watertight_obj("arch", (0.10, 0.05, 0.05)))
+    return meshes
+
+
+def test_import_rotated_objects_footprints(tmp_path, mesh_dir):
+    case = tmp_path / "case.txt"
+    case.write_text(
+        "red bar.obj -0.55 -0.10 0.015 0 0 1.5707963\n"      # yawed 90 deg: 4 cm along x, 8 cm along y
+        "block cube_mm.obj -0.40 0.10 0.02 0 0 0\n"
+        "block bar.obj -0.60 0.12 0.04 1.5707963 0 0\n")      # rolled 90 deg about x: stands 4 cm tall
+    out = tmp_path / "scene.yaml"
+    res = iosg("scenes", "import-gti", str(case), "--mesh-dir", str(mesh_dir), "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    scene = load_scene(out)
+    target = scene.target()
+    assert target.name == "red0"
+    assert target.position == pytest.approx((0.45, -0.10, 0.015))
+    assert scene.objects[1].position == pytest.approx((0.60, 0.10, 0.02))
+    with TabletopEnv() as env:
+        env.load(scene.__class__(**{**scene.__dict__, "jitter": type(scene.jitter)(0.0, 0.0)}), np.random.default_rng(0))
+        obs = env.observe()
+        seg = obs.truth.seg_heightmap
+        bodies = {o.name: o.body for o in env.objects.values()}
+    rows, cols = np.nonzero(seg == bodies["red0"])
+    assert abs((cols.max() - cols.min() + 1) - 20) <= 2       # 4 cm along x
+    assert abs((rows.max() - rows.min() + 1) - 40) <= 2       # 8 cm along y
+    rows, cols = np.nonzero(seg == bodies["block1"])           # mm mesh was scaled to metres
+    assert abs((cols.max() - cols.min() + 1) - 20) <= 2 and abs((rows.max() - rows.min() + 1) - 20) <= 2
+    stand = seg == bodies["block2"]
+    assert obs.heightmaps.depth[stand].max() == pytest.approx(0.04, abs=0.004)
+    rows, cols = np.nonzero(stand)
+    assert abs((rows.max() - rows.min() + 1) - 15) <= 2       # its 3 cm side now lies along y
+
+
+def test_imported_arch_keeps_its_opening(tmp_path, mesh_dir):
+    case = tmp_path / "arch.txt"
+    case.write_text("block arch.obj -0.5 0 0.025 0 0 0\nred bar.obj -0.5 0.2 0.015 0 0 0\n")
+    out = tmp_path / "arch.yaml"
+    assert iosg("scenes", "import-gti", str(case), "--mesh-dir", str(mesh_dir), "--out", str(out),
+                "--no-settle").returncode == 0
+    scene = load_scene(out)
+    with TabletopEnv() as env:
+        env.load(scene, np.random.default_rng(0))
+        arch = env.object_by_name("block0").body
+        pos = env.pose(arch)[0]
+        # a ray along y through the opening, 1 cm above the table, passes; one through the roof hits
+        through = env.p.rayTest([pos[0], pos[1] - 0.1, 0.01], [pos[0], pos[1] + 0.1, 0.01])[0][0]
+        roof = env.p.rayTest([pos[0], pos[1] - 0.1, 0.045], [pos[0], pos[1] + 0.1, 0.045])[0][0]
+    assert through != arch and roof == arch
+
+
+def test_import_errors_exit_non_zero(tmp_path, mesh_dir):
+    case = tmp_path / "bad.txt"
+    case.write_text("red nothere.obj -0.5 0 0.02 0 0 0\n")
+    res = iosg("scenes", "import-gti", str(case), "--mesh-dir", str(mesh_dir), "--out", str(tmp_path / "x.yaml"))
+    assert res.returncode == 2
+    assert "line 1" in res.stderr and "nothere.obj" in res.stderr and "fix:" in res.stderr
+    assert not (tmp_path / "x.yaml").exists()
