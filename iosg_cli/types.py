@@ -13,7 +13,7 @@ class Workspace:
     """Axis-aligned workspace box in the world frame (metres).
 
     Heightmap pixel (row i, col j) <-> world x = x[0] + j * resolution,
-    y = y[0] + i * resolution (DESIGN.md conventions).
+    y = y[0] + i * resolution (README, Conventions).
     """
 
     x: tuple[float, float] = (0.276, 0.724)

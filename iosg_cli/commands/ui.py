@@ -6,6 +6,8 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 console = Console()
+if not console.is_terminal:      # files and pipes: room for the whole results table
+    console = Console(width=120)
 err_console = Console(stderr=True, soft_wrap=True)
 
 

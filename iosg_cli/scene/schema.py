@@ -15,7 +15,7 @@ from iosg_cli.types import Workspace
 
 TASKS = ("coordination", "exploration", "search-and-grasp")
 
-# DESIGN.md: coordination within 5 motions, search-and-grasp within 15;
+# protocol of IOSG and GTI: coordination within 5 motions, search-and-grasp within 15;
 # exploration's limit, 2 * n_cluster - 1, is computed from the initial scene.
 DEFAULT_MAX_MOTIONS = {"coordination": 5, "search-and-grasp": 15, "exploration": None}
 
@@ -100,7 +100,7 @@ class Scene:
         return next((o for o in self.objects if o.target), None)
 
     def motion_limit(self, n_cluster: int | None = None) -> int:
-        """Maximum motions of a trial (DESIGN.md protocol)."""
+        """Maximum motions of a trial (the protocol in README)."""
         if self.max_motions is not None:
             return self.max_motions
         default = DEFAULT_MAX_MOTIONS[self.task]

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from importlib import resources
 from pathlib import Path
 
 GROUPS = ("coordination", "exploration", "confusing", "training")
@@ -11,10 +10,11 @@ TEST_GROUPS = ("coordination", "exploration", "confusing")
 
 def shipped_root() -> Path:
     """scenes/ of a source checkout, else the copy installed as ``iosg_cli.shipped_scenes``."""
-    checkout = Path(__file__).resolve().parents[2] / "scenes"
-    if (checkout / "coordination").is_dir():
+    package = Path(__file__).resolve().parents[1]
+    checkout = package.parent / "scenes"
+    if (checkout / "coordination").is_dir() and (package.parent / "pyproject.toml").is_file():
         return checkout
-    return Path(str(resources.files("iosg_cli.shipped_scenes")))
+    return package / "shipped_scenes"
 
 
 def shipped_scene_files(group: str | None = None) -> list[Path]:

@@ -1,4 +1,4 @@
-"""PUSH and GRASP exactly as DESIGN.md defines them, executed with the floating hand."""
+"""PUSH and GRASP as the conventions define them (README, Conventions), executed with the floating hand."""
 
 from __future__ import annotations
 

@@ -67,5 +67,5 @@ def path_crosses(mask: np.ndarray, start_px: tuple[float, float], end_px: tuple[
 
 
 def visibility_threshold(ws: Workspace, area_m2: float = 8e-4) -> int:
-    """DESIGN.md: visible over 200 pixels at 2 mm, i.e. 8 cm^2, at any resolution."""
+    """Protocol: visible over 200 pixels at 2 mm, i.e. 8 cm^2, at any resolution."""
     return ws.pixels_for_area(area_m2)

@@ -1,4 +1,4 @@
-"""The three task types and their success rules (DESIGN.md evaluation protocol)."""
+"""The three task types and their success rules (the evaluation protocol of IOSG and GTI; see README)."""
 
 from __future__ import annotations
 

@@ -1,6 +1,7 @@
 """The iosg command as users run it (subprocesses of the installed entry point module)."""
 
 import json
+import os
 import subprocess
 import sys
 import zipfile
@@ -62,6 +63,9 @@ def test_parallel_workers_give_the_serial_results(tmp_path):
     (("color: violet", "color: not-a-colour"), "unknown colour"),
     (("shape: triangle", "shape: blob"), "unknown value 'blob'"),
     (("  target: true\n", "  target: true\n  mass_kg: 1\n"), "unknown field 'mass_kg'"),
+    (("shape: triangle", "mesh: meshes/none.obj"), "mesh file not found"),
+    (("position: [0.527, 0.0049, 0.021]", "position: [0.1, 0.0049, 0.021]"), "outside the workspace"),
+    (("color: block\n", "color: block\n  target: true\n"), "marked as target"),
 ])
 def test_malformed_scenes_fail_clearly_through_the_cli(tmp_path, edit, expect):
     text = (shipped_root() / "coordination" / "coordination-01.yaml").read_text()
@@ -106,3 +110,15 @@ def test_wheel_carries_the_scenes(tmp_path, root):
     assert sum(n.startswith("iosg_cli/shipped_scenes/coordination/") for n in names) == 8
     assert sum(n.startswith("iosg_cli/shipped_scenes/training/") for n in names) >= 3
     assert "iosg_cli/app.py" in names
+    # installed from the wheel (no checkout around it), the shipped scenes are found and run
+    site = tmp_path / "site"
+    assert subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", str(site),
+                           str(wheel)], capture_output=True).returncode == 0
+    env = {**os.environ, "PYTHONPATH": str(site)}
+    res = subprocess.run([sys.executable, "-m", "iosg_cli", "scenes", "validate", "all"], capture_output=True,
+                         text=True, cwd=tmp_path, env=env)
+    res = subprocess.run([sys.executable, "-c", "import iosg_cli.scene.shipped as s; "
+                          "print(s.shipped_root()); print(len(s.shipped_scene_files()))"],
+                         capture_output=True, text=True, cwd=tmp_path, env=env)
+    root_line, count = res.stdout.split()
+    assert root_line.startswith(str(site)) and int(count) == 16

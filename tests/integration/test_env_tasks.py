@@ -67,3 +67,33 @@ def test_coordination_trial_on_an_isolated_target_succeeds_in_one_grasp(tmp_path
     assert result.success and result.motions == 1 and result.grasps == 1 and result.valid
     random_result = run_trial(str(path), 0, EvalConfig(policy="random"))
     assert random_result.motions <= 5 and random_result.valid
+
+
+def test_pybullet_data_objects_and_textures(tmp_path):
+    path = tmp_path / "mixed.yaml"
+    path.write_text("""
+name: mixed
+objects:
+  - {name: mug, urdf: "pybullet_data:objects/mug.urdf", position: [0.40, 0.10, 0.05], target: true}
+  - {name: blob, urdf: "pybullet_data:random_urdfs/000/000.urdf", position: [0.60, -0.10, 0.05], color: green}
+  - name: striped
+    shape: cuboid
+    size: [0.09, 0.06, 0.03]
+    position: [0.5, 0.0, 0.016]
+    texture: {kind: checker, colors: [red, white], scale: 4}
+""")
+    scene = load_scene(path)
+    with TabletopEnv() as env:
+        report = env.load(scene, np.random.default_rng(0))
+        assert report.valid
+        obs = env.observe()
+        seg = obs.truth.seg_heightmap
+        bodies = {o.name: o.body for o in env.objects.values()}
+    assert (seg == bodies["mug"]).sum() > 150 and (seg == bodies["blob"]).sum() > 50
+    assert obs.truth.target_footprint.sum() >= (seg == bodies["mug"]).sum() * 0.9
+    pixels = obs.heightmaps.color[seg == bodies["striped"]].astype(int)
+    reddish = (pixels[:, 0] > 150) & (pixels[:, 1] < 100)
+    whitish = pixels.min(axis=1) > 150
+    assert reddish.mean() > 0.2 and whitish.mean() > 0.2      # both checker colours are seen
+    blob = obs.heightmaps.color[seg == bodies["blob"]].astype(int)
+    assert (blob[:, 1] > blob[:, 0] + 40).mean() > 0.5       # recoloured green

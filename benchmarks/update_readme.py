@@ -1,0 +1,57 @@
+"""Write the measured numbers of benchmarks/results/*.json into README.md (between the markers)."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+START, END = "<!-- numbers:start -->", "<!-- numbers:end -->"
+
+
+def _load(name: str):
+    path = ROOT / "benchmarks" / "results" / name
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def table() -> str:
+    rows = ["| what | measured | bar | machine |", "| --- | --- | --- | --- |"]
+    sim = _load("sim.json")
+    if sim:
+        m = f"{sim['machine']['cpus']} CPU cores"
+        p = sim["primitives"]
+        rows.append(f"| PUSH, wall time | {p['push_s']:.3f} s mean, {p['push_s_max']:.3f} s max | <= 0.5 s | {m} |")
+        rows.append(f"| GRASP, wall time | {p['grasp_s']:.3f} s mean, {p['grasp_s_max']:.3f} s max | <= 0.5 s | {m} |")
+        rows.append(f"| observation (render 480x360 + heightmaps + ground truth) | {p['observation_ms']:.0f} ms mean, "
+                    f"{p['observation_ms_max']:.0f} ms max | <= 100 ms | {m} |")
+        for e in sim["eval"]:
+            rows.append(f"| `iosg eval coordination --policy {e['policy']}` with {e['workers']} worker(s) | "
+                        f"{e['trials_per_minute']:.1f} trials / min ({e['trials']} trials) | - | {m} |")
+    gti = _load("gti_oracle.json")
+    if gti:
+        o = gti["overall"]
+        rows.append(f"| heuristic oracle on GTI-format coordination cases via `import-gti` ({gti['source']}) | "
+                    f"{100 * o['success_rate']:.1f} % success, {o['mean_motions']:.2f} motions ({o['trials']} trials) "
+                    f"| >= 90 % within 5 motions | 2 CPU cores |")
+    shipped = _load("shipped_heuristic.json")
+    if shipped:
+        for task, s in shipped["by_task"].items():
+            rows.append(f"| heuristic oracle on the shipped {task} cases | {100 * s['success_rate']:.1f} % success, "
+                        f"{s['mean_motions']:.2f} motions ({s['trials']} trials) | - | 2 CPU cores |")
+        for task, s in (_load("shipped_random.json") or {}).get("by_task", {}).items():
+            rows.append(f"| random policy on the shipped {task} cases | {100 * s['success_rate']:.1f} % success, "
+                        f"{s['mean_motions']:.2f} motions ({s['trials']} trials) | - | 2 CPU cores |")
+    return "\n".join(rows)
+
+
+def main() -> None:
+    readme = ROOT / "README.md"
+    text = readme.read_text()
+    new = re.sub(re.escape(START) + ".*?" + re.escape(END), START + "\n" + table() + "\n" + END, text, flags=re.S)
+    readme.write_text(new)
+    print(table())
+
+
+if __name__ == "__main__":
+    main()
