@@ -102,25 +102,28 @@ class HeuristicPolicy:
             return i, j
         return None
 
-    def grasp_candidates(self, depth: np.ndarray) -> list[_Candidate]:
-        """Grasps across the target's narrow directions, at its centre, narrowest and freest first."""
+    def _grasp_axes(self):
+        """(r, theta, jaw width, centre xy) for each jaw direction the target fits between the fingers."""
         env = self.env
-        target = env.target
-        pts = env.world_points(target.body)[:, :2]
-        max_open = env.config.hand.max_opening
-        cands = []
+        pts = env.world_points(env.target.body)[:, :2]
+        max_width = env.config.hand.max_opening - self.config.finger_margin
         for r in range(self.K // 2):
             theta = geometry.rotation_angle(r, self.K)
             a = np.array([math.cos(theta), math.sin(theta)])
             b = np.array([-a[1], a[0]])
             pa, pb = pts @ a, pts @ b
             width = float(pa.max() - pa.min())
-            if width > max_open - self.config.finger_margin:
-                continue
-            centre = a * (pa.max() + pa.min()) / 2 + b * (pb.max() + pb.min()) / 2
+            if width <= max_width:
+                yield r, theta, width, a * (pa.max() + pa.min()) / 2 + b * (pb.max() + pb.min()) / 2
+
+    def grasp_candidates(self, depth: np.ndarray) -> list[_Candidate]:
+        """Grasps across the target's narrow directions, at its centre, narrowest and freest first."""
+        cands = []
+        for r, theta, width, centre in self._grasp_axes():
             pix = self._pixel(*centre)
             if pix is None:
                 continue
+            a = np.array([math.cos(theta), math.sin(theta)])
             blocked = self._finger_blockage(depth, centre, a, width)
             cands.append(_Candidate(Action(Primitive.GRASP, r, pix[0], pix[1], self.K), -blocked - width))
         cands.sort(key=lambda c: -c.prior)
@@ -237,22 +240,9 @@ class HeuristicPolicy:
 
     def grasp_candidates_simple(self):
         """Grasp poses straight from the target's pose (no heightmap), narrowest first."""
-        env = self.env
-        pts = env.world_points(env.target.body)
-        top = float(pts[:, 2].max())
-        out = []
-        for r in range(self.K // 2):
-            theta = geometry.rotation_angle(r, self.K)
-            a = np.array([math.cos(theta), math.sin(theta)])
-            b = np.array([-a[1], a[0]])
-            pa, pb = pts[:, :2] @ a, pts[:, :2] @ b
-            width = float(pa.max() - pa.min())
-            if width > env.config.hand.max_opening - self.config.finger_margin:
-                continue
-            centre = a * (pa.max() + pa.min()) / 2 + b * (pb.max() + pb.min()) / 2
-            out.append((width, (np.array([centre[0], centre[1], top]), theta, top)))
-        out.sort(key=lambda x: x[0])
-        return [c for _, c in out]
+        top = self._target_top()
+        axes = sorted(self._grasp_axes(), key=lambda axis: axis[2])
+        return [(np.array([centre[0], centre[1], top]), theta, top) for _, theta, _, centre in axes]
 
     def _clearance(self) -> float:
         """0..1: free space on both jaw sides of the target's best grasp axis."""

@@ -15,7 +15,6 @@ import numpy as np
 import pybullet as pb
 
 from iosg_cli import geometry
-from iosg_cli.scene.colors import parse_color
 from iosg_cli.scene.schema import ObjectSpec, Scene
 from iosg_cli.sim.camera import CameraSpec, render
 from iosg_cli.sim.client import direct_client
@@ -165,18 +164,14 @@ class TabletopEnv:
         return report
 
     def _jittered_pose(self, spec: ObjectSpec, rng: np.random.Generator, scene: Scene):
+        """The object's pose with the scene's per-trial noise (x, y and yaw)."""
         pos = np.array(spec.position, dtype=float)
-        if spec.quaternion is not None:
-            quat = spec.quaternion
-            yaw_offset = 0.0
-        else:
-            quat = None
-            yaw_offset = 0.0
+        yaw_offset = 0.0
         if scene.jitter.position > 0:
             pos[:2] += rng.normal(0.0, scene.jitter.position, 2)
         if scene.jitter.yaw > 0:
             yaw_offset = float(rng.normal(0.0, scene.jitter.yaw))
-        base = quat if quat is not None else self.p.getQuaternionFromEuler(spec.orientation)
+        base = spec.quaternion if spec.quaternion is not None else self.p.getQuaternionFromEuler(spec.orientation)
         quat = self.p.multiplyTransforms([0, 0, 0], self.p.getQuaternionFromEuler([0, 0, yaw_offset]),
                                          [0, 0, 0], base)[1]
         return pos, quat
@@ -404,4 +399,4 @@ def render_object_alone(spec: ObjectSpec, yaw: float, size: int, cache_dir: Path
     return cv2.resize(rgb[y0:y1, x0:x1], (size, size), interpolation=cv2.INTER_AREA)
 
 
-__all__ = ["TabletopEnv", "SimConfig", "StepResult", "LoadReport", "Anomaly", "render_object_alone", "parse_color"]
+__all__ = ["TabletopEnv", "SimConfig", "StepResult", "LoadReport", "Anomaly", "render_object_alone"]

@@ -1,1 +1,0 @@
-"""Learned models (TSN, DQN, classifiers): configuration_*.py + modeling_*.py each."""

@@ -1,1 +1,0 @@
-"""Perception: segmentation and similarity backends (built in a later release)."""

@@ -1,1 +1,0 @@
-"""Camera and robot drivers for run-real, and calibration."""

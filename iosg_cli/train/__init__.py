@@ -1,1 +1,0 @@
-"""Training loops, replay buffers and checkpoints."""
