@@ -1,0 +1,46 @@
+"""segment -> crops -> similarity -> the S image, painted and projected like colour and depth."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from iosg_cli.geometry import project_map
+from iosg_cli.perception.crops import crop_segment
+from iosg_cli.perception.registry import SEGMENTERS, SIMILARITY
+from iosg_cli.perception.segmenters import paint
+from iosg_cli.perception.similarity import Reference, Segment
+from iosg_cli.types import Observation
+
+
+@dataclass
+class SimilarityResult:
+    segments: list[Segment]
+    scores: np.ndarray
+    image: np.ndarray        # (h, w) camera-image S
+    heightmap: np.ndarray    # (H, W) S projected onto the workspace grid
+
+
+def make_segments(obs: Observation, masks: list[np.ndarray], crop_size: int) -> list[Segment]:
+    segs = []
+    for m in masks:
+        obj = None
+        if obs.truth is not None:
+            ids, counts = np.unique(obs.truth.segmentation[m], return_counts=True)
+            ids, counts = ids[ids >= 0], counts[ids >= 0]
+            obj = int(ids[np.argmax(counts)]) if len(ids) else None
+        segs.append(Segment(m, crop_segment(obs.rgb, obs.depth, m, crop_size), obj))
+    return segs
+
+
+def similarity_map(obs: Observation, reference: Reference, segmenter="depth", similarity="color-hist",
+                   crop_size: int = 32) -> SimilarityResult:
+    """Run a segmenter and a similarity backend (names or objects) on one observation."""
+    seg = SEGMENTERS.create(segmenter) if isinstance(segmenter, str) else segmenter
+    sim = SIMILARITY.create(similarity) if isinstance(similarity, str) else similarity
+    masks = seg.segment(obs.rgb, obs.depth, obs.camera, truth=obs.truth)
+    segments = make_segments(obs, masks, crop_size)
+    scores = sim.score(reference, segments) if segments else np.zeros(0, np.float32)
+    image = paint(masks, scores, obs.depth.shape)
+    return SimilarityResult(segments, np.asarray(scores), image, project_map(image, obs.heightmaps.source, fill=0.0))

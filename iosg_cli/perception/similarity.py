@@ -1,0 +1,75 @@
+"""Built-in similarity backends: ``oracle``, ``color-hist`` and ``tsn``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from iosg_cli.perception.crops import Crop
+
+
+@dataclass
+class Segment:
+    """One instance: its camera-image mask, its crop, and (in simulation) the object it mostly shows."""
+
+    mask: np.ndarray
+    crop: Crop
+    object_id: int | None = None
+
+
+@dataclass
+class Reference:
+    """The reference image of the target as a crop; ``object_id`` only in simulation."""
+
+    crop: Crop
+    object_id: int | None = None
+
+
+class OracleSimilarity:
+    """1 for the segment that shows the target, 0 elsewhere (needs simulator ids)."""
+
+    name = "oracle"
+
+    def score(self, reference: Reference, segments: list[Segment]) -> np.ndarray:
+        if reference.object_id is None:
+            raise ValueError("the oracle similarity needs the simulator's target id")
+        return np.array([1.0 if s.object_id == reference.object_id else 0.0 for s in segments], dtype=np.float32)
+
+
+class ColorHistSimilarity:
+    """Histogram intersection of hue-saturation histograms over the masked pixels."""
+
+    name = "color-hist"
+
+    def __init__(self, hue_bins: int = 18, sat_bins: int = 4, sharpness: float = 1.0):
+        self.bins = (hue_bins, sat_bins)
+        self.sharpness = sharpness
+
+    def histogram(self, crop: Crop) -> np.ndarray:
+        import cv2
+
+        hsv = cv2.cvtColor(crop.rgb, cv2.COLOR_RGB2HSV)
+        mask = crop.mask.astype(np.uint8) if crop.mask.any() else None
+        hist = cv2.calcHist([hsv], [0, 1], mask, list(self.bins), [0, 180, 0, 256]).ravel()
+        return hist / max(hist.sum(), 1e-9)
+
+    def score(self, reference: Reference, segments: list[Segment]) -> np.ndarray:
+        ref = self.histogram(reference.crop)
+        return np.array([float(np.minimum(ref, self.histogram(s.crop)).sum()) ** self.sharpness for s in segments],
+                        dtype=np.float32)
+
+
+class TSNSimilarity:
+    """The Target Similarity Network (``iosg_cli.models.tsn``) loaded from a checkpoint folder."""
+
+    name = "tsn"
+
+    def __init__(self, model: str | None = None, device: str = "cpu"):
+        from iosg_cli.models.tsn import load_tsn
+
+        self.model = load_tsn(model)
+        self.device = device
+
+    def score(self, reference: Reference, segments: list[Segment]) -> np.ndarray:
+        return self.model.score_crops(reference.crop, [s.crop for s in segments])
