@@ -7,8 +7,11 @@ import sys
 import typer
 
 from iosg_cli import __version__
+from iosg_cli.commands import plugins as plugins_cmd
 from iosg_cli.commands import scenes as scenes_cmd
+from iosg_cli.commands.data import gen_data_command
 from iosg_cli.commands.eval import eval_command
+from iosg_cli.commands.tsn import eval_tsn_command, train_tsn_command
 
 app = typer.Typer(
     name="iosg",
@@ -18,7 +21,11 @@ app = typer.Typer(
     add_completion=False,
 )
 app.add_typer(scenes_cmd.app, name="scenes")
+app.add_typer(plugins_cmd.app, name="plugins")
 app.command("eval")(eval_command)
+app.command("gen-data")(gen_data_command)
+app.command("train-tsn")(train_tsn_command)
+app.command("eval-tsn")(eval_tsn_command)
 
 
 def _version(value: bool):

@@ -113,6 +113,15 @@ class GroundTruth:
 
 
 @dataclass
+class ReferenceView:
+    """The target's reference image: RGB, depth (zeros when unknown) and the target's mask in it."""
+
+    rgb: np.ndarray
+    depth: np.ndarray
+    mask: np.ndarray
+
+
+@dataclass
 class Observation:
     """One look at the scene: camera images, heightmaps, reference image."""
 
@@ -121,5 +130,7 @@ class Observation:
     camera: CameraInfo
     heightmaps: Heightmaps
     workspace: Workspace
-    reference: np.ndarray | None = None   # (h, w, 3) uint8 image of the target
+    reference: np.ndarray | None = None   # (h, w, 3) uint8 picture of the target (for people)
     truth: GroundTruth | None = None
+    reference_view: ReferenceView | None = None   # what similarity backends compare against
+    similarity: np.ndarray | None = None          # (H, W) S heightmap, when a similarity backend runs

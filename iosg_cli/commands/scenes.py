@@ -37,8 +37,11 @@ def validate(paths: List[str] = typer.Argument(..., help="Scene files, folders o
 @app.command("render")
 def render(scene: str = typer.Argument(..., help="A scene file or shipped scene name."),
            out: Path = typer.Option(..., "--out", "-o", help="PNG file to write."),
-           seed: int = typer.Option(0, "--seed", help="Seed for jitter, generators and the reference pose.")):
-    """Picture of the settled scene: camera image, colour and depth heightmaps, reference image."""
+           seed: int = typer.Option(0, "--seed", help="Seed for jitter, generators and the reference pose."),
+           similarity: Optional[str] = typer.Option(None, "--similarity", help="Also show the similarity map S "
+                                                                               "of this backend (tsn, color-hist, ...)."),
+           segmenter: str = typer.Option("depth", "--segmenter", help="Segmenter used with --similarity.")):
+    """Picture of the settled scene: camera image, colour and depth heightmaps, reference image (and S)."""
     import numpy as np
 
     from iosg_cli.commands.eval import expand_scenes
@@ -52,7 +55,16 @@ def render(scene: str = typer.Argument(..., help="A scene file or shipped scene 
     with TabletopEnv() as env:
         report = env.load(sc, np.random.default_rng(seed))
         obs = env.observe()
-    write_png(out, panel(obs))
+    extra = []
+    if similarity:
+        from iosg_cli.evaluation.record import similarity_tiles
+        from iosg_cli.perception.pipeline import observation_reference, similarity_map
+
+        result = similarity_map(obs, observation_reference(obs), segmenter, similarity)
+        extra = similarity_tiles(result, obs)
+        console.print(f"{len(result.segments)} segments; scores " +
+                      ", ".join(f"{s:.2f}" for s in sorted(result.scores, reverse=True)[:8]))
+    write_png(out, panel(obs, extra=extra))
     for name, dist in report.moved:
         console.print(f"[yellow]moved while settling[/] {name}: {100 * dist:.1f} cm")
     console.print(f"wrote {out}")

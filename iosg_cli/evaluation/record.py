@@ -19,6 +19,18 @@ def depth_colormap(depth: np.ndarray, max_height: float = 0.15) -> np.ndarray:
     return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
 
 
+def similarity_colormap(values: np.ndarray) -> np.ndarray:
+    import cv2
+
+    img = cv2.applyColorMap((np.clip(values, 0, 1) * 255).astype(np.uint8), cv2.COLORMAP_INFERNO)
+    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+
+
+def similarity_tiles(result, obs: Observation) -> list[tuple[str, np.ndarray]]:
+    """Tiles for a similarity result: S on the camera image and S as a heightmap."""
+    return [("S (camera)", similarity_colormap(result.image)), ("S heightmap", similarity_colormap(result.heightmap))]
+
+
 def draw_action(image: np.ndarray, action: Action, push_length_px: float) -> np.ndarray:
     """Draw a push arrow or a grasp jaw line on a heightmap-sized image."""
     import cv2

@@ -34,11 +34,23 @@ def make_segments(obs: Observation, masks: list[np.ndarray], crop_size: int) -> 
     return segs
 
 
+def observation_reference(obs: Observation, crop_size: int = 32) -> Reference:
+    """The observation's reference view as a crop (with the simulator's target id when known)."""
+    view = obs.reference_view
+    if view is None or not view.mask.any():
+        raise ValueError("the observation has no reference view of the target")
+    target = obs.truth.target_id if obs.truth is not None else None
+    return Reference(crop_segment(view.rgb, view.depth, view.mask, crop_size), target)
+
+
 def similarity_map(obs: Observation, reference: Reference, segmenter="depth", similarity="color-hist",
                    crop_size: int = 32) -> SimilarityResult:
     """Run a segmenter and a similarity backend (names or objects) on one observation."""
     seg = SEGMENTERS.create(segmenter) if isinstance(segmenter, str) else segmenter
     sim = SIMILARITY.create(similarity) if isinstance(similarity, str) else similarity
+    crop_size = getattr(sim, "crop_size", crop_size)
+    if reference.crop.rgb.shape[0] != crop_size and obs.reference_view is not None:
+        reference = observation_reference(obs, crop_size)
     masks = seg.segment(obs.rgb, obs.depth, obs.camera, truth=obs.truth)
     segments = make_segments(obs, masks, crop_size)
     scores = sim.score(reference, segments) if segments else np.zeros(0, np.float32)

@@ -70,6 +70,7 @@ class TSNSimilarity:
 
         self.model = load_tsn(model)
         self.device = device
+        self.crop_size = self.model.config.crop_size
 
     def score(self, reference: Reference, segments: list[Segment]) -> np.ndarray:
         return self.model.score_crops(reference.crop, [s.crop for s in segments])

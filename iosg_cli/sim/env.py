@@ -22,7 +22,7 @@ from iosg_cli.sim.gripper import Gripper, HandConfig
 from iosg_cli.sim.meshes import default_cache_dir
 from iosg_cli.sim.objects import SimObject, spawn
 from iosg_cli.sim.primitives import Mover, PrimitiveConfig, PrimitiveOutcome, grasp, push
-from iosg_cli.types import Action, GroundTruth, Observation, Primitive, Workspace
+from iosg_cli.types import Action, GroundTruth, Observation, Primitive, ReferenceView, Workspace
 
 TARGET_RAY_GROUP = 2   # collision-filter bit that only the target carries (for footprint rays)
 
@@ -90,6 +90,7 @@ class TabletopEnv:
         self.objects: dict[int, SimObject] = {}
         self.removed: dict[int, SimObject] = {}
         self.reference: np.ndarray | None = None
+        self.reference_view: ReferenceView | None = None
         self.gripper: Gripper | None = None
         self.mover: Mover | None = None
         self.table: int | None = None
@@ -126,7 +127,7 @@ class TabletopEnv:
         self.objects, self.removed = {}, {}
 
     def load(self, scene: Scene, rng: np.random.Generator | None = None,
-             objects: list[ObjectSpec] | None = None) -> LoadReport:
+             objects: list[ObjectSpec] | None = None, reference: bool = True) -> LoadReport:
         """Build the scene: explicit objects (jittered by ``rng``) or generator drops, then settle."""
         rng = rng or np.random.default_rng(0)
         self.scene, self.workspace, self.camera = scene, scene.workspace, scene.camera
@@ -160,7 +161,7 @@ class TabletopEnv:
             self.settle(self.config.settle_time * 2)
             if not self._at_rest():
                 report.anomalies.append(Anomaly("unsettled", "scene", "objects still moving after settling"))
-        self.reference = self.render_reference(rng)
+        self.reference = self.render_reference(rng) if reference else None
         return report
 
     def _jittered_pose(self, spec: ObjectSpec, rng: np.random.Generator, scene: Scene):
@@ -284,7 +285,7 @@ class TabletopEnv:
                                 target_id=target.body if target else None,
                                 target_footprint=self.target_footprint(), object_ids=sorted(ids))
         return Observation(rgb=rgb, depth=depth, camera=info, heightmaps=hms, workspace=self.workspace,
-                           reference=self.reference, truth=truth)
+                           reference=self.reference, truth=truth, reference_view=self.reference_view)
 
     # ------------------------------------------------------------ acting
     def step(self, action: Action, depth_hm: np.ndarray | None = None) -> StepResult:
@@ -347,8 +348,9 @@ class TabletopEnv:
 
     # ------------------------------------------------------------ reference image
     def render_reference(self, rng: np.random.Generator) -> np.ndarray | None:
-        """The target alone on the table in another pose, seen from above, cropped square."""
+        """The target alone on the table in another pose (or the scene's image file); sets ``reference_view``."""
         scene = self.scene
+        self.reference_view = None
         if scene is None:
             return None
         ref = scene.reference
@@ -361,42 +363,51 @@ class TabletopEnv:
 
                 raise SceneError("cannot read the reference image", source=ref.image, field="reference.image",
                                  fix="give a PNG or JPEG file")
-            return cv2.resize(cv2.cvtColor(img, cv2.COLOR_BGR2RGB), (ref.size, ref.size))
+            rgb = cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+            self.reference_view = ReferenceView(rgb, np.zeros(rgb.shape[:2], np.float32),
+                                                np.ones(rgb.shape[:2], bool))
+            return cv2.resize(rgb, (ref.size, ref.size))
         target = self.target
         if target is None or target.spec is None:
             return None
         yaw = ref.yaw if ref.yaw is not None else float(rng.uniform(-math.pi, math.pi))
-        return render_object_alone(target.spec, yaw, ref.size, self.cache_dir, self.config.table_color)
+        self.reference_view = render_object_alone(target.spec, yaw, self.cache_dir, self.camera,
+                                                  self.workspace.center, self.config.table_color)
+        return square_crop(self.reference_view, ref.size)
 
 
-def render_object_alone(spec: ObjectSpec, yaw: float, size: int, cache_dir: Path,
-                        table_color=(0.33, 0.33, 0.35)) -> np.ndarray:
-    """Render one object alone at yaw ``yaw`` and crop a square image around it."""
-    import cv2
-
+def render_object_alone(spec: ObjectSpec, yaw: float, cache_dir: Path, camera: CameraSpec, centre,
+                        table_color=(0.33, 0.33, 0.35)) -> ReferenceView:
+    """One object alone at the workspace centre, turned by ``yaw``, seen by the scene's camera."""
     client = direct_client()
     try:
-        half = [0.3, 0.3, 0.025]
+        half = [0.4, 0.4, 0.025]
         col = client.createCollisionShape(pb.GEOM_BOX, halfExtents=half)
         vis = client.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=[*table_color, 1])
-        client.createMultiBody(0, col, vis, basePosition=[0, 0, -0.025])
-        obj = spawn(client, spec, cache_dir, (0, 0, 0.0), client.getQuaternionFromEuler([0, 0, 0]))
+        client.createMultiBody(0, col, vis, basePosition=[centre[0], centre[1], -0.025])
+        obj = spawn(client, spec, cache_dir, (centre[0], centre[1], 0.0), client.getQuaternionFromEuler([0, 0, 0]))
         base = spec.quaternion if spec.quaternion is not None else client.getQuaternionFromEuler(spec.orientation)
         quat = client.multiplyTransforms([0, 0, 0], client.getQuaternionFromEuler([0, 0, yaw]), [0, 0, 0], base)[1]
-        client.resetBasePositionAndOrientation(obj.body, [0, 0, obj.half_height + 0.001], quat)
-        cam = CameraSpec(eye=(0.0, 0.0, 0.45), target=(0.0, 0.0, 0.0), up=(1.0, 0.0, 0.0), fov_deg=30.0,
-                         width=256, height=256)
-        rgb, _, seg = render(client, cam)
+        client.resetBasePositionAndOrientation(obj.body, [centre[0], centre[1], obj.half_height + 0.001], quat)
+        rgb, depth, seg = render(client, camera)
     finally:
         client.disconnect()
-    ys, xs = np.nonzero(seg == obj.body)
+    return ReferenceView(rgb, depth, seg == obj.body)
+
+
+def square_crop(view: ReferenceView, size: int) -> np.ndarray:
+    """A square picture around the reference's mask, ``size`` pixels wide."""
+    import cv2
+
+    ys, xs = np.nonzero(view.mask)
+    rgb = view.rgb
     if len(xs) == 0:
         return cv2.resize(rgb, (size, size))
     cx, cy = (xs.min() + xs.max()) / 2, (ys.min() + ys.max()) / 2
-    half_side = max(xs.max() - xs.min(), ys.max() - ys.min()) / 2 * 1.25 + 4
+    half_side = max(xs.max() - xs.min(), ys.max() - ys.min()) / 2 * 1.3 + 3
     x0, x1 = int(max(0, cx - half_side)), int(min(rgb.shape[1], cx + half_side))
     y0, y1 = int(max(0, cy - half_side)), int(min(rgb.shape[0], cy + half_side))
     return cv2.resize(rgb[y0:y1, x0:x1], (size, size), interpolation=cv2.INTER_AREA)
 
 
-__all__ = ["TabletopEnv", "SimConfig", "StepResult", "LoadReport", "Anomaly", "render_object_alone"]
+__all__ = ["TabletopEnv", "SimConfig", "StepResult", "LoadReport", "Anomaly", "render_object_alone", "square_crop"]

@@ -1,0 +1,47 @@
+"""iosg gen-data: render the one-shot matching dataset."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from iosg_cli.commands.ui import console, progress_bar
+
+
+def gen_data_command(
+    out: Path = typer.Option(..., "--out", "-o", help="Dataset folder (index.json + objects/)."),
+    objects: List[Path] = typer.Option([], "--objects", help="Extra object folder: one sub-folder per object with a "
+                                                              ".urdf (YCB layout) or one mesh file per object; "
+                                                              "it becomes a split named after the folder."),
+    objects_split: Optional[str] = typer.Option(None, "--objects-split", help="Split name for --objects."),
+    only_objects: bool = typer.Option(False, "--only-objects", help="Render only the --objects folders."),
+    views: int = typer.Option(10, "--views", min=1, help="Clutter views per object."),
+    refs: int = typer.Option(3, "--refs", min=1, help="Reference images per object."),
+    crop_size: int = typer.Option(32, "--crop-size", min=16, max=256),
+    random_urdfs: int = typer.Option(200, "--random-urdfs", min=0, help="pybullet_data random_urdfs in the known families."),
+    novel: int = typer.Option(100, "--novel", min=0, help="random_urdfs (textured) in the novel split."),
+    limit: Optional[int] = typer.Option(None, "--limit", min=1, help="At most this many objects (tiny datasets)."),
+    workers: int = typer.Option(1, "--workers", "-w", min=1),
+    seed: int = typer.Option(0, "--seed"),
+):
+    """Render segment crops and reference images of every object; splits by object; resumable."""
+    from collections import Counter
+
+    from iosg_cli.data.catalog import builtin_catalog, user_catalog
+    from iosg_cli.data.gendata import GenDataConfig, generate
+
+    catalog = [] if only_objects else builtin_catalog(random_urdfs, novel)
+    for folder in objects:
+        catalog += user_catalog(folder, objects_split)
+    if limit:
+        catalog = catalog[:limit]
+    cfg = GenDataConfig(views_per_object=views, refs_per_object=refs, crop_size=crop_size, seed=seed)
+    with progress_bar() as bar:
+        task = bar.add_task(f"rendering {len(catalog)} objects", total=len(catalog))
+        index = generate(out, catalog, cfg, workers, progress=lambda e: bar.advance(task))
+    counts = Counter(e["split"] for e in index["objects"] if e.get("views"))
+    skipped = [e["id"] for e in index["objects"] if not e.get("views")]
+    console.print(f"wrote {out}/index.json: " + ", ".join(f"{s} {n}" for s, n in sorted(counts.items())) +
+                  (f"; {len(skipped)} object(s) never visible enough: {', '.join(skipped[:5])}" if skipped else ""))

@@ -1,0 +1,1 @@
+"""The one-shot matching dataset: object catalogue, splits by object, generation, loading."""

@@ -1,0 +1,99 @@
+"""Objects for the matching dataset and their split (by object, never by image).
+
+Known families (blocks, textured blocks, pybullet_data random_urdfs 000-199)
+are divided 70 / 10 / 20 into train / val / test by a stable hash of the
+object id. The novel split holds families never used for training
+(random_urdfs 500-599 with procedural noise textures, pybullet_data toys and
+objects). Objects given with ``--objects`` form a split of their own.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from iosg_cli.errors import IosgError
+from iosg_cli.scene.colors import BLOCK_COLORS, parse_color
+from iosg_cli.scene.schema import ObjectSpec
+from iosg_cli.sim.shapes import SHAPES
+from iosg_cli.sim.textures import TextureSpec
+
+MESH_SUFFIXES = (".obj", ".stl", ".ply", ".dae", ".off", ".glb")
+TEXTURE_PAIRS = (("red", "white"), ("blue", "yellow"), ("green", "black"), ("orange", "blue"))
+
+
+@dataclass(frozen=True)
+class CatalogObject:
+    id: str
+    family: str
+    split: str
+    spec: ObjectSpec
+
+
+def known_split(object_id: str) -> str:
+    bucket = int(hashlib.sha1(object_id.encode()).hexdigest()[:8], 16) % 10
+    return "train" if bucket < 7 else ("val" if bucket == 7 else "test")
+
+
+def _pybullet_data() -> Path:
+    import pybullet_data
+
+    return Path(pybullet_data.getDataPath())
+
+
+def builtin_catalog(n_random_urdfs: int = 200, n_novel: int = 100) -> list[CatalogObject]:
+    out: list[CatalogObject] = []
+
+    def known(oid, family, spec):
+        out.append(CatalogObject(oid, family, known_split(oid), spec))
+
+    for shape in SHAPES:
+        for color in BLOCK_COLORS:
+            known(f"block-{shape}-{color}", "blocks", ObjectSpec(name=shape, shape=shape, color=parse_color(color)))
+        for kind in ("checker", "stripes"):
+            for a, b in TEXTURE_PAIRS:
+                tex = TextureSpec(kind=kind, colors=(parse_color(a), parse_color(b)), scale=6)
+                known(f"textured-{shape}-{kind}-{a}-{b}", "textured-blocks", ObjectSpec(name=shape, shape=shape, texture=tex))
+    root = _pybullet_data()
+    for k in range(n_random_urdfs):
+        path = root / "random_urdfs" / f"{k:03d}" / f"{k:03d}.urdf"
+        if path.exists():
+            known(f"random-urdf-{k:03d}", "random_urdfs", ObjectSpec(name=path.stem, urdf=str(path)))
+    for k in range(500, 500 + n_novel):
+        path = root / "random_urdfs" / f"{k:03d}" / f"{k:03d}.urdf"
+        if path.exists():
+            a, b = TEXTURE_PAIRS[k % len(TEXTURE_PAIRS)]
+            tex = TextureSpec(kind="noise", colors=(parse_color(a), parse_color(b)), scale=4, seed=k)
+            out.append(CatalogObject(f"novel-urdf-{k:03d}", "random_urdfs-noise", "novel",
+                                     ObjectSpec(name=path.stem, urdf=str(path), texture=tex)))
+    for path in sorted((root / "toys").glob("*.urdf")) + [root / "objects" / "mug.urdf"]:
+        out.append(CatalogObject(f"pybullet-{path.stem}", "pybullet-objects", "novel",
+                                 ObjectSpec(name=path.stem, urdf=str(path))))
+    return out
+
+
+def user_catalog(folder: str | Path, split: str | None = None) -> list[CatalogObject]:
+    """A folder with one sub-folder per object holding a .urdf, or a folder of mesh files (one per object)."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise IosgError("object folder not found", source=str(folder),
+                        fix="give a folder with one sub-folder per object (holding a .urdf) or a folder of mesh files")
+    split = split or folder.name
+    out = []
+    for sub in sorted(p for p in folder.iterdir() if p.is_dir()):
+        urdfs = sorted(sub.glob("*.urdf"))
+        if urdfs:
+            out.append(CatalogObject(f"{split}-{sub.name}", f"user:{folder.name}", split,
+                                     ObjectSpec(name=sub.name, urdf=str(urdfs[0]))))
+    for mesh in sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in MESH_SUFFIXES):
+        out.append(CatalogObject(f"{split}-{mesh.stem}", f"user:{folder.name}", split,
+                                 ObjectSpec(name=mesh.stem, mesh=str(mesh))))
+    if not out:
+        raise IosgError("no objects found", source=str(folder),
+                        fix="put one sub-folder per object with a .urdf inside, or mesh files (.obj, .stl, .ply)")
+    return out
+
+
+def placed(obj: CatalogObject, position, yaw: float, tilt: tuple[float, float] = (0.0, 0.0)) -> ObjectSpec:
+    return replace(obj.spec, position=tuple(position), orientation=(tilt[0], tilt[1], yaw), target=False)

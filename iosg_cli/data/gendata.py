@@ -1,0 +1,190 @@
+"""``iosg gen-data``: render the one-shot matching dataset from the simulator.
+
+On disk (``DATA/``)::
+
+    index.json            {"version", "config", "objects": [{"id", "family", "split", "file", "views", "refs"}]}
+    objects/<id>.npz      views_rgb (N, s, s, 3) uint8, views_depth (N, s, s) float16, views_mask (N, s, s) bool,
+                          refs_rgb / refs_depth / refs_mask likewise, meta (JSON text)
+
+``views`` are crops of the object's segment in random clutter (poses,
+neighbours of its own split and lighting change per view); ``refs`` are crops
+of it alone in other poses (the reference images). One file per object,
+written atomically: an interrupted run resumes where it stopped, and a file
+made with another configuration is made again.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import math
+import zlib
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from iosg_cli.data.catalog import CatalogObject, placed
+from iosg_cli.fileio import atomic_write_bytes, atomic_write_json
+
+FORMAT_VERSION = 1
+
+
+@dataclass(frozen=True)
+class GenDataConfig:
+    views_per_object: int = 10
+    refs_per_object: int = 3
+    distractors: int = 5
+    crop_size: int = 32
+    min_visible_px: int = 100
+    seed: int = 0
+
+    def digest(self) -> str:
+        return hashlib.sha1(json.dumps(asdict(self), sort_keys=True).encode()).hexdigest()[:12]
+
+
+def _light(rng) -> tuple[float, float, float]:
+    a = rng.uniform(0, 2 * math.pi)
+    return (float(math.cos(a) * rng.uniform(0.1, 0.8)), float(math.sin(a) * rng.uniform(0.1, 0.8)), 1.0)
+
+
+def _render_crop(env, body: int, rng, crop_size: int, min_px: int):
+    from iosg_cli.perception.crops import crop_segment
+    from iosg_cli.sim.camera import render
+
+    rgb, depth, seg = render(env.p, env.camera, light_direction=_light(rng))
+    mask = seg == body
+    if mask.sum() < min_px:
+        return None
+    return crop_segment(rgb, depth, mask, crop_size)
+
+
+def _one_view(obj: CatalogObject, others: list[CatalogObject], rng, cfg: GenDataConfig, alone: bool):
+    from iosg_cli.scene.schema import JitterSpec, Scene
+    from iosg_cli.sim.env import TabletopEnv
+
+    specs = [placed(obj, (0.5 + rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), 0.06), float(rng.uniform(-math.pi, math.pi)))]
+    if not alone:
+        for k, other in enumerate(rng.choice(len(others), size=min(cfg.distractors, len(others)), replace=False)):
+            spec = placed(others[int(other)], (0.5 + rng.uniform(-0.14, 0.14), rng.uniform(-0.14, 0.14), 0.1 + 0.04 * k),
+                          float(rng.uniform(-math.pi, math.pi)))
+            specs.append(spec)
+    names = set()
+    for k, s in enumerate(specs):
+        s.name = f"{s.name}-{k}" if s.name in names else s.name
+        names.add(s.name)
+    specs[0].target = True
+    scene = Scene(name="gen", objects=specs, jitter=JitterSpec(0.0, 0.0))
+    with TabletopEnv() as env:
+        env.load(scene, rng, reference=False)
+        target = env.target
+        if target is None:
+            return None
+        return _render_crop(env, target.body, rng, cfg.crop_size, cfg.min_visible_px if not alone else 20)
+
+
+def _stack(crops):
+    return (np.stack([c.rgb for c in crops]).astype(np.uint8), np.stack([c.rel_depth for c in crops]).astype(np.float16),
+            np.stack([c.mask for c in crops]).astype(bool))
+
+
+def object_file(out_dir: Path, obj: CatalogObject) -> Path:
+    safe = "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in obj.id)
+    return out_dir / "objects" / f"{safe}.npz"
+
+
+def generate_object(obj: CatalogObject, others: list[CatalogObject], cfg: GenDataConfig, out_dir: Path) -> dict:
+    """All crops of one object; returns its index entry (skips the work if its file is up to date)."""
+    path = object_file(out_dir, obj)
+    entry = {"id": obj.id, "family": obj.family, "split": obj.split, "file": str(path.relative_to(out_dir))}
+    if path.exists():
+        try:
+            with np.load(path) as data:
+                meta = json.loads(str(data["meta"]))
+            if meta.get("config") == cfg.digest():
+                return {**entry, "views": meta["views"], "refs": meta["refs"]}
+        except Exception:   # unreadable leftovers are made again
+            pass
+    rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, zlib.crc32(obj.id.encode())]))
+    views, refs = [], []
+    for _ in range(cfg.views_per_object * 3):
+        if len(views) >= cfg.views_per_object:
+            break
+        crop = _one_view(obj, others, rng, cfg, alone=False)
+        if crop is not None:
+            views.append(crop)
+    for _ in range(cfg.refs_per_object * 3):
+        if len(refs) >= cfg.refs_per_object:
+            break
+        crop = _one_view(obj, others, rng, cfg, alone=True)
+        if crop is not None:
+            refs.append(crop)
+    if not views or not refs:
+        return {**entry, "views": 0, "refs": 0, "skipped": "never visible enough"}
+    vr, vd, vm = _stack(views)
+    rr, rd, rm = _stack(refs)
+    meta = json.dumps({"config": cfg.digest(), "views": len(views), "refs": len(refs), "id": obj.id})
+    buf = io.BytesIO()
+    np.savez_compressed(buf, views_rgb=vr, views_depth=vd, views_mask=vm, refs_rgb=rr, refs_depth=rd, refs_mask=rm,
+                        meta=np.array(meta))
+    atomic_write_bytes(path, buf.getvalue())
+    return {**entry, "views": len(views), "refs": len(refs)}
+
+
+def _job(args):
+    return generate_object(*args)
+
+
+def _worker_init():
+    from iosg_cli.sim.client import mute_native_stdout
+
+    mute_native_stdout()
+
+
+def generate(out_dir: str | Path, catalog: list[CatalogObject], cfg: GenDataConfig, workers: int = 1,
+             progress: Callable[[dict], None] | None = None) -> dict:
+    """Generate (or complete) a dataset; writes index.json last."""
+    out_dir = Path(out_dir)
+    (out_dir / "objects").mkdir(parents=True, exist_ok=True)
+    ids = [o.id for o in catalog]
+    dup = next((i for i in ids if ids.count(i) > 1), None)
+    if dup:
+        from iosg_cli.errors import IosgError
+
+        raise IosgError(f"object id {dup!r} appears twice", fix="give each object folder a distinct name")
+    by_split: dict[str, list[CatalogObject]] = {}
+    for o in catalog:
+        by_split.setdefault(o.split, []).append(o)
+    jobs = [(o, [x for x in by_split[o.split] if x.id != o.id], cfg, out_dir) for o in catalog]
+    entries = []
+    if workers <= 1:
+        for job in jobs:
+            entries.append(_job(job))
+            if progress:
+                progress(entries[-1])
+    else:
+        import multiprocessing as mp
+
+        with mp.get_context("spawn").Pool(workers, initializer=_worker_init) as pool:
+            for entry in pool.imap(_job, jobs):
+                entries.append(entry)
+                if progress:
+                    progress(entry)
+    index = {"version": FORMAT_VERSION, "config": asdict(cfg), "objects": entries,
+             "splits": {s: sum(1 for e in entries if e["split"] == s and e["views"]) for s in sorted(by_split)}}
+    existing = out_dir / "index.json"
+    if existing.exists():   # keep entries of other splits made by earlier runs into the same folder
+        try:
+            old = json.loads(existing.read_text())
+            kept = [e for e in old.get("objects", []) if e["id"] not in set(ids)]
+            index["objects"] = kept + entries
+            index["splits"] = {}
+            for e in index["objects"]:
+                if e.get("views"):
+                    index["splits"][e["split"]] = index["splits"].get(e["split"], 0) + 1
+        except (json.JSONDecodeError, KeyError):
+            pass
+    atomic_write_json(existing, index)
+    return index

@@ -1,0 +1,1 @@
+"""Learned models, one folder each with configuration_*.py and modeling_*.py."""

@@ -1,0 +1,38 @@
+"""Configuration of the Target Similarity Network."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+INPUT_MODES = ("crop-rgbd", "rgbd", "rgb")
+LOSSES = ("both", "bce", "triplet")
+ARCHS = ("resnet18", "resnet50")
+
+
+@dataclass
+class TSNConfig:
+    """Architecture and input of a TSN (stored in the checkpoint's config.json)."""
+
+    type: str = "tsn"
+    input_mode: str = "crop-rgbd"   # crop-rgbd: background removed by the mask; rgbd / rgb: bounding-box crop
+    arch: str = "resnet18"          # resnet18 (BasicBlock 2-2-2-2) or resnet50 (Bottleneck 3-4-6-3)
+    width: int = 24                 # channels of the first stage (64 in torchvision's ResNets)
+    embed_dim: int = 128
+    relation_hidden: int = 256
+    crop_size: int = 32
+    loss: str = "both"              # what it was trained with; 'triplet' models score by cosine similarity
+
+    @property
+    def in_channels(self) -> int:
+        return 3 if self.input_mode == "rgb" else 4
+
+    def validate(self) -> "TSNConfig":
+        for field, options in (("input_mode", INPUT_MODES), ("loss", LOSSES), ("arch", ARCHS)):
+            if getattr(self, field) not in options:
+                raise ValueError(f"{field} must be one of {', '.join(options)}, got {getattr(self, field)!r}")
+        if self.type != "tsn":
+            raise ValueError(f"config type is {self.type!r}, expected 'tsn'")
+        return self
+
+    def to_dict(self) -> dict:
+        return asdict(self)

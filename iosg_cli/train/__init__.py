@@ -1,0 +1,1 @@
+"""Training loops with checkpoints/<step>/ folders and a ``last`` pointer, resumable exactly."""

@@ -1,0 +1,171 @@
+"""Episode-based TSN training: BCE on reference-segment scores plus batch-hard triplet loss; Adam."""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+from torch.nn import functional as F
+
+from iosg_cli.data.dataset import ObjectCrops, load_split
+from iosg_cli.errors import IosgError
+from iosg_cli.models.tsn import TSN, TSNConfig, load_tsn, save_tsn
+from iosg_cli.train.checkpoints import last_checkpoint, restore_optimizer, save_run_checkpoint
+
+
+@dataclass
+class TSNTrainConfig:
+    steps: int = 3000
+    objects_per_episode: int = 16
+    views_per_object: int = 4
+    lr: float = 5e-4
+    triplet_margin: float = 0.3
+    val_every: int = 250
+    checkpoint_every: int = 250
+    val_episodes: int = 300
+    ways: int = 5
+    augment: bool = True
+    seed: int = 0
+    threads: int = 2
+
+
+def _tensor(crops, mode: str) -> torch.Tensor:
+    return torch.from_numpy(np.stack([c.channels(mode) for c in crops]))
+
+
+def _augment(x: torch.Tensor, rng: np.random.Generator) -> torch.Tensor:
+    """Random 90-degree rotations and flips (the view changes), and brightness on the colour channels."""
+    k = int(rng.integers(4))
+    x = torch.rot90(x, k, dims=(2, 3))
+    if rng.random() < 0.5:
+        x = torch.flip(x, dims=(3,))
+    gain = torch.from_numpy(rng.uniform(0.85, 1.15, (x.shape[0], 1, 1, 1)).astype(np.float32))
+    x = x.clone()
+    x[:, :3] = (x[:, :3] * gain).clamp(0, 1)
+    return x
+
+
+def batch_hard_triplet(emb: torch.Tensor, labels: torch.Tensor, margin: float) -> torch.Tensor:
+    dist = torch.cdist(emb, emb)
+    same = labels[:, None] == labels[None, :]
+    eye = torch.eye(len(labels), dtype=torch.bool)
+    hardest_pos = (dist * (same & ~eye)).max(dim=1).values
+    hardest_neg = dist.masked_fill(same, float("inf")).min(dim=1).values
+    return F.relu(hardest_pos - hardest_neg + margin).mean()
+
+
+def episode(objects: list[ObjectCrops], cfg: TSNTrainConfig, rng: np.random.Generator, mode: str):
+    """P objects x K views and one reference each."""
+    chosen = rng.choice(len(objects), size=min(cfg.objects_per_episode, len(objects)), replace=False)
+    views, refs, labels = [], [], []
+    for label, idx in enumerate(chosen):
+        obj = objects[int(idx)]
+        picks = rng.choice(len(obj.views), size=cfg.views_per_object, replace=len(obj.views) < cfg.views_per_object)
+        views.extend(obj.views[int(p)] for p in picks)
+        labels.extend([label] * cfg.views_per_object)
+        refs.append(obj.refs[int(rng.integers(len(obj.refs)))])
+    return _tensor(views, mode), _tensor(refs, mode), torch.tensor(labels)
+
+
+def loss_terms(model: TSN, views, refs, labels, cfg: TSNTrainConfig, loss: str):
+    emb = model.embed(torch.cat([refs, views]))
+    e_ref, e_view = emb[: len(refs)], emb[len(refs):]
+    terms = {}
+    if loss in ("both", "bce"):
+        logits = model.relate(e_ref[:, None, :], e_view[None, :, :])          # (P, P*K)
+        target = (torch.arange(len(refs))[:, None] == labels[None, :]).float()
+        pos_weight = torch.tensor(float(max(len(refs) - 1, 1)))
+        terms["bce"] = F.binary_cross_entropy_with_logits(logits, target, pos_weight=pos_weight)
+    if loss in ("both", "triplet"):
+        all_labels = torch.cat([torch.arange(len(refs)), labels])
+        terms["triplet"] = batch_hard_triplet(emb, all_labels, cfg.triplet_margin)
+    return terms
+
+
+@torch.no_grad()
+def n_way_accuracy(model: TSN, objects: list[ObjectCrops], ways: int, episodes: int, seed: int) -> dict:
+    """N-way 1-shot: one reference, one view of its object and N-1 views of others; correct when it scores highest."""
+    if len(objects) < ways:
+        raise IosgError(f"{ways}-way evaluation needs at least {ways} objects, the split has {len(objects)}",
+                        fix="use fewer --ways or generate more objects")
+    model.eval()
+    mode = model.config.input_mode
+    flat_views = [(k, v) for k, o in enumerate(objects) for v in range(len(o.views))]
+    view_emb = torch.cat([model.embed(_tensor([objects[k].views[v] for k, v in flat_views[s:s + 512]], mode))
+                          for s in range(0, len(flat_views), 512)])
+    index = {kv: n for n, kv in enumerate(flat_views)}
+    ref_emb = {k: model.embed(_tensor(o.refs, mode)) for k, o in enumerate(objects)}
+    rng = np.random.default_rng(seed)
+    correct = 0
+    for _ in range(episodes):
+        target = int(rng.integers(len(objects)))
+        others = [int(x) for x in rng.choice([k for k in range(len(objects)) if k != target], ways - 1, replace=False)]
+        cands = [target] + others
+        rows = [index[(k, int(rng.integers(len(objects[k].views))))] for k in cands]
+        ref = ref_emb[target][int(rng.integers(len(objects[target].refs)))]
+        scores = model.relate(ref[None, :], view_emb[rows])
+        correct += int(torch.argmax(scores).item() == 0)
+    acc = correct / episodes
+    half = 1.96 * np.sqrt(acc * (1 - acc) / episodes)
+    return {"accuracy": acc, "ci95": float(half), "episodes": episodes, "ways": ways, "objects": len(objects)}
+
+
+def train_tsn(data_dir: str | Path, run_dir: str | Path, model_config: TSNConfig, cfg: TSNTrainConfig,
+              progress: Callable[[int, dict], None] | None = None, resume: bool = True) -> dict:
+    """Train (or resume) a TSN; checkpoints every ``checkpoint_every`` steps; returns the history."""
+    torch.set_num_threads(cfg.threads)
+    run_dir = Path(run_dir)
+    train = load_split(data_dir, "train")
+    val = load_split(data_dir, "val")
+    last = last_checkpoint(run_dir) if resume else None
+    if last is not None:
+        model = load_tsn(last)
+        saved_cfg = json.loads((last / "trainer_state.json").read_text())["train_config"]
+        cfg = TSNTrainConfig(**{**saved_cfg, "steps": cfg.steps, "threads": cfg.threads})
+    else:
+        torch.manual_seed(cfg.seed)
+        model = TSN(**model_config.to_dict())
+    model_config = model.config
+    optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    rng = np.random.default_rng(cfg.seed)
+    step, history = 0, []
+    if last is not None:
+        state = restore_optimizer(last, optimizer)
+        step, history = state["step"], state["history"]
+        rng.bit_generator.state = state["numpy_rng"]
+    (run_dir).mkdir(parents=True, exist_ok=True)
+    (run_dir / "run.json").write_text(json.dumps({"model": model_config.to_dict(), "train": asdict(cfg),
+                                                  "data": str(data_dir)}, indent=1))
+    t0 = time.perf_counter()
+    while step < cfg.steps:
+        model.train()
+        views, refs, labels = episode(train, cfg, rng, model_config.input_mode)
+        if cfg.augment:
+            views, refs = _augment(views, rng), _augment(refs, rng)
+        terms = loss_terms(model, views, refs, labels, cfg, model_config.loss)
+        loss = sum(terms.values())
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        step += 1
+        record = {"step": step, "loss": float(loss), **{k: float(v) for k, v in terms.items()}}
+        if step % cfg.val_every == 0 or step == cfg.steps:
+            record["val"] = n_way_accuracy(model, val, cfg.ways, cfg.val_episodes, seed=1234)["accuracy"]
+        history.append(record)
+        if progress:
+            progress(step, record)
+        if step % cfg.checkpoint_every == 0 or step == cfg.steps:
+            save_run_checkpoint(run_dir, step, lambda folder: save_tsn(model, folder), optimizer,
+                                {"step": step, "history": history, "numpy_rng": rng.bit_generator.state,
+                                 "train_config": asdict(cfg), "seconds": time.perf_counter() - t0})
+    return {"steps": step, "history": history}
+
+
+def config_from_options(**options) -> TSNConfig:
+    names = {f.name for f in fields(TSNConfig)}
+    return TSNConfig(**{k: v for k, v in options.items() if k in names}).validate()
