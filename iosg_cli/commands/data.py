@@ -20,8 +20,9 @@ def gen_data_command(
     views: int = typer.Option(10, "--views", min=1, help="Clutter views per object."),
     refs: int = typer.Option(3, "--refs", min=1, help="Reference images per object."),
     crop_size: int = typer.Option(32, "--crop-size", min=16, max=256),
-    random_urdfs: int = typer.Option(200, "--random-urdfs", min=0, help="pybullet_data random_urdfs in the known families."),
-    novel: int = typer.Option(100, "--novel", min=0, help="random_urdfs (textured) in the novel split."),
+    random_urdfs: int = typer.Option(150, "--random-urdfs", min=0, help="pybullet_data random_urdfs in the known families."),
+    patched: int = typer.Option(150, "--patched", min=0, help="random_urdfs with random patch textures (known)."),
+    novel: int = typer.Option(80, "--novel", min=0, help="random_urdfs with noise textures (the novel split)."),
     limit: Optional[int] = typer.Option(None, "--limit", min=1, help="At most this many objects (tiny datasets)."),
     workers: int = typer.Option(1, "--workers", "-w", min=1),
     seed: int = typer.Option(0, "--seed"),
@@ -32,7 +33,7 @@ def gen_data_command(
     from iosg_cli.data.catalog import builtin_catalog, user_catalog
     from iosg_cli.data.gendata import GenDataConfig, generate
 
-    catalog = [] if only_objects else builtin_catalog(random_urdfs, novel)
+    catalog = [] if only_objects else builtin_catalog(random_urdfs, novel, patched)
     for folder in objects:
         catalog += user_catalog(folder, objects_split)
     if limit:

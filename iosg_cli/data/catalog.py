@@ -1,8 +1,9 @@
 """Objects for the matching dataset and their split (by object, never by image).
 
-Known families (blocks, textured blocks, pybullet_data random_urdfs 000-199)
-are divided 70 / 10 / 20 into train / val / test by a stable hash of the
-object id. The novel split holds families never used for training
+Known families (blocks in the eight block colours and five more, blocks with
+procedural and image textures, pybullet_data random_urdfs 000-149 as they come
+and 200-349 with random patch textures) are divided 70 / 10 / 20 into
+train / val / test by a stable hash of the object id. The novel split holds families never used for training
 (random_urdfs 500-599 with procedural noise textures, pybullet_data toys and
 objects). Objects given with ``--objects`` form a split of their own.
 """
@@ -21,6 +22,10 @@ from iosg_cli.sim.textures import TextureSpec
 
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".dae", ".off", ".glb")
 TEXTURE_PAIRS = (("red", "white"), ("blue", "yellow"), ("green", "black"), ("orange", "blue"))
+EXTRA_COLORS = ("white", "black", "brown", "pink", "cyan")
+IMAGE_TEXTURES = ("checker_blue.png", "tex256.png", "uvmap.png", "colors16.png", "checker_grid.jpg")
+PALETTE_NAMES = ("red", "orange", "yellow", "green", "blue", "indigo", "violet", "white", "black", "brown", "pink",
+                 "cyan", "block")
 
 
 @dataclass(frozen=True)
@@ -42,24 +47,40 @@ def _pybullet_data() -> Path:
     return Path(pybullet_data.getDataPath())
 
 
-def builtin_catalog(n_random_urdfs: int = 200, n_novel: int = 100) -> list[CatalogObject]:
+def builtin_catalog(n_random_urdfs: int = 150, n_novel: int = 80, n_patches: int = 150) -> list[CatalogObject]:
+    import numpy as np
+
     out: list[CatalogObject] = []
 
     def known(oid, family, spec):
         out.append(CatalogObject(oid, family, known_split(oid), spec))
 
+    root = _pybullet_data()
     for shape in SHAPES:
         for color in BLOCK_COLORS:
             known(f"block-{shape}-{color}", "blocks", ObjectSpec(name=shape, shape=shape, color=parse_color(color)))
+        for color in EXTRA_COLORS:
+            known(f"block-{shape}-{color}", "blocks-extra", ObjectSpec(name=shape, shape=shape, color=parse_color(color)))
+        for image in IMAGE_TEXTURES:
+            if (root / image).exists():
+                tex = TextureSpec(kind="image", path=str(root / image))
+                known(f"image-textured-{shape}-{Path(image).stem}", "image-textured-blocks",
+                      ObjectSpec(name=shape, shape=shape, texture=tex))
         for kind in ("checker", "stripes"):
             for a, b in TEXTURE_PAIRS:
                 tex = TextureSpec(kind=kind, colors=(parse_color(a), parse_color(b)), scale=6)
                 known(f"textured-{shape}-{kind}-{a}-{b}", "textured-blocks", ObjectSpec(name=shape, shape=shape, texture=tex))
-    root = _pybullet_data()
     for k in range(n_random_urdfs):
         path = root / "random_urdfs" / f"{k:03d}" / f"{k:03d}.urdf"
         if path.exists():
             known(f"random-urdf-{k:03d}", "random_urdfs", ObjectSpec(name=path.stem, urdf=str(path)))
+    rng = np.random.default_rng(7)
+    for k in range(200, 200 + n_patches):
+        path = root / "random_urdfs" / f"{k:03d}" / f"{k:03d}.urdf"
+        if path.exists():
+            names = rng.choice(PALETTE_NAMES, size=3, replace=False)
+            tex = TextureSpec(kind="patches", colors=tuple(parse_color(str(n)) for n in names), scale=6, seed=k)
+            known(f"patched-urdf-{k:03d}", "random_urdfs-patches", ObjectSpec(name=path.stem, urdf=str(path), texture=tex))
     for k in range(500, 500 + n_novel):
         path = root / "random_urdfs" / f"{k:03d}" / f"{k:03d}.urdf"
         if path.exists():

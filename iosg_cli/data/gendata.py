@@ -63,7 +63,7 @@ def _render_crop(env, body: int, rng, crop_size: int, min_px: int):
 
 def _one_view(obj: CatalogObject, others: list[CatalogObject], rng, cfg: GenDataConfig, alone: bool):
     from iosg_cli.scene.schema import JitterSpec, Scene
-    from iosg_cli.sim.env import TabletopEnv
+    from iosg_cli.sim.env import SimConfig, TabletopEnv
 
     specs = [placed(obj, (0.5 + rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), 0.06), float(rng.uniform(-math.pi, math.pi)))]
     if not alone:
@@ -77,8 +77,15 @@ def _one_view(obj: CatalogObject, others: list[CatalogObject], rng, cfg: GenData
         names.add(s.name)
     specs[0].target = True
     scene = Scene(name="gen", objects=specs, jitter=JitterSpec(0.0, 0.0))
-    with TabletopEnv() as env:
-        env.load(scene, rng, reference=False)
+    from iosg_cli.errors import IosgError
+
+    with TabletopEnv(SimConfig(settle_time=0.6)) as env:
+        try:
+            env.load(scene, rng, reference=False)
+        except IosgError:
+            if alone:
+                raise
+            return None            # a neighbour the simulator cannot load: try other neighbours
         target = env.target
         if target is None:
             return None
@@ -134,7 +141,15 @@ def generate_object(obj: CatalogObject, others: list[CatalogObject], cfg: GenDat
 
 
 def _job(args):
-    return generate_object(*args)
+    from iosg_cli.errors import IosgError
+
+    obj, _, _, out_dir = args
+    try:
+        return generate_object(*args)
+    except IosgError as exc:   # an object the simulator cannot load is reported, not fatal
+        return {"id": obj.id, "family": obj.family, "split": obj.split,
+                "file": str(object_file(out_dir, obj).relative_to(out_dir)), "views": 0, "refs": 0,
+                "skipped": str(exc).splitlines()[0]}
 
 
 def _worker_init():

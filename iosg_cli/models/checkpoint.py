@@ -33,6 +33,9 @@ def load_checkpoint(path, kind: str, cls):
             raise IosgError("pickle checkpoints are refused (loading them can run arbitrary code)", source=str(folder),
                             fix="convert the weights to model.safetensors beside a config.json")
         folder = folder.parent
+    pointer = folder / "checkpoints" / "last"
+    if pointer.is_file():          # a training run folder: its latest checkpoint
+        folder = folder / "checkpoints" / pointer.read_text().strip()
     config_file, weights = folder / "config.json", folder / "model.safetensors"
     if not config_file.is_file():
         pickles = [p.name for p in folder.glob("*") if p.suffix in PICKLE_SUFFIXES] if folder.is_dir() else []

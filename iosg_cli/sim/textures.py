@@ -10,7 +10,7 @@ import numpy as np
 
 from iosg_cli.fileio import write_png
 
-TEXTURE_KINDS = ("checker", "stripes", "noise", "image")
+TEXTURE_KINDS = ("checker", "stripes", "noise", "patches", "image")
 
 
 @dataclass(frozen=True)
@@ -31,6 +31,22 @@ def texture_image(spec: TextureSpec, size: int = 128) -> np.ndarray:
         idx = ((xx // cell + yy // cell) % len(colors))
     elif spec.kind == "stripes":
         idx = (xx // cell) % len(colors)
+    elif spec.kind == "patches":
+        # rectangles and discs of the palette's colours over the first one (labels, prints, decals)
+        import cv2
+
+        rng = np.random.default_rng(spec.seed)
+        img = np.empty((size, size, 3), np.float64)
+        img[:] = colors[0]
+        for _ in range(spec.scale * 2):
+            c = tuple(float(v) for v in colors[int(rng.integers(len(colors)))])
+            x, y = (int(v) for v in rng.integers(0, size, 2))
+            r = int(rng.integers(size // 16, size // 4))
+            if rng.random() < 0.5:
+                cv2.rectangle(img, (x - r, y - r // 2), (x + r, y + r // 2), c, -1)
+            else:
+                cv2.circle(img, (x, y), r // 2, c, -1)
+        return img.astype(np.uint8)
     elif spec.kind == "noise":
         rng = np.random.default_rng(spec.seed)
         coarse = rng.random((spec.scale + 1, spec.scale + 1))

@@ -153,7 +153,7 @@ def train_tsn(data_dir: str | Path, run_dir: str | Path, model_config: TSNConfig
         loss.backward()
         optimizer.step()
         step += 1
-        record = {"step": step, "loss": float(loss), **{k: float(v) for k, v in terms.items()}}
+        record = {"step": step, "loss": loss.item(), **{k: v.item() for k, v in terms.items()}}
         if step % cfg.val_every == 0 or step == cfg.steps:
             record["val"] = n_way_accuracy(model, val, cfg.ways, cfg.val_episodes, seed=1234)["accuracy"]
         history.append(record)

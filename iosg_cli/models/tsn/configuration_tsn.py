@@ -16,7 +16,7 @@ class TSNConfig:
     type: str = "tsn"
     input_mode: str = "crop-rgbd"   # crop-rgbd: background removed by the mask; rgbd / rgb: bounding-box crop
     arch: str = "resnet18"          # resnet18 (BasicBlock 2-2-2-2) or resnet50 (Bottleneck 3-4-6-3)
-    width: int = 24                 # channels of the first stage (64 in torchvision's ResNets)
+    width: int = 16                 # channels of the first stage (64 in torchvision's ResNets); 16 keeps CPU scoring fast
     embed_dim: int = 128
     relation_hidden: int = 256
     crop_size: int = 32

@@ -1,0 +1,111 @@
+"""Segmenters, similarity backends and the plugin registry, for real (entry points, simulator)."""
+
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from iosg_cli.errors import IosgError
+from iosg_cli.perception import SEGMENTERS, SIMILARITY
+from iosg_cli.perception.pipeline import observation_reference, similarity_map
+from iosg_cli.perception.segmenters import DepthSegmenter, OracleSegmenter, match_instances
+from iosg_cli.scene.schema import ObjectSpec, Scene
+from iosg_cli.sim.env import TabletopEnv
+from iosg_cli.sim.shapes import SHAPES
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def iosg(*args, env=None, cwd=None):
+    return subprocess.run([sys.executable, "-m", "iosg_cli", *args], capture_output=True, text=True,
+                          env={**os.environ, **(env or {})}, cwd=cwd)
+
+
+def separated_blocks():
+    colours = [(1, 0, 0), (0.72, 0.7, 0.66), (0, 0, 1), (0.72, 0.7, 0.66), (0, 1, 0), (0.72, 0.7, 0.66)]
+    return Scene(name="sep", objects=[
+        ObjectSpec(name=f"o{k}", shape=s, color=c, position=(0.4 + 0.1 * (k % 3), -0.1 + 0.12 * (k // 3), 0.03),
+                   orientation=(0, 0, 0.3 * k), target=(k == 0)) for k, (s, c) in enumerate(zip(SHAPES, colours))])
+
+
+def test_builtins_are_registered_through_entry_points():
+    assert {"oracle", "depth"} <= set(SEGMENTERS.names())
+    assert {"oracle", "color-hist", "tsn"} <= set(SIMILARITY.names())
+    assert SEGMENTERS.origin("depth") == "built-in"
+    with pytest.raises(IosgError) as info:
+        SEGMENTERS.create("deph")
+    assert "did you mean 'depth'" in str(info.value) and "oracle" in str(info.value)
+
+
+def test_depth_segmenter_finds_every_separated_block():
+    with TabletopEnv() as env:
+        env.load(separated_blocks(), np.random.default_rng(0))
+        obs = env.observe()
+    pred = DepthSegmenter().segment(obs.rgb, obs.depth, obs.camera)
+    truth = OracleSegmenter().segment(obs.rgb, obs.depth, obs.camera, obs.truth)
+    assert len(truth) == 6
+    matches = match_instances(pred, truth, threshold=0.8)
+    assert len(matches) == 6, [round(m[2], 2) for m in matches]
+
+
+def test_depth_segmenter_refuses_bad_depth():
+    with TabletopEnv() as env:
+        env.load(separated_blocks(), np.random.default_rng(0))
+        obs = env.observe()
+    with pytest.raises(ValueError, match="no valid pixel"):
+        DepthSegmenter().segment(obs.rgb, np.full_like(obs.depth, np.nan), obs.camera)
+
+
+def test_similarity_maps_paint_the_target():
+    with TabletopEnv() as env:
+        env.load(separated_blocks(), np.random.default_rng(0))
+        obs = env.observe()
+    ref = observation_reference(obs)
+    oracle = similarity_map(obs, ref, "oracle", "oracle")
+    target = obs.truth.seg_heightmap == obs.truth.target_id
+    assert oracle.heightmap[target].mean() > 0.95 and oracle.heightmap[~target].max() == 0.0
+    hist = similarity_map(obs, ref, "depth", "color-hist")
+    best = hist.segments[int(np.argmax(hist.scores))]
+    assert best.object_id == obs.truth.target_id     # the only red object
+
+
+@pytest.fixture(scope="module")
+def plugin_site(tmp_path_factory):
+    site = tmp_path_factory.mktemp("site")
+    res = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation",
+                          "--target", str(site), os.path.join(ROOT, "plugins", "iosg-plugin-example")],
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    # a broken plugin: its module raises at import
+    (site / "broken_iosg_plugin.py").write_text("raise RuntimeError('this plugin is broken')\n")
+    dist = site / "broken_iosg_plugin-0.1.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: broken-iosg-plugin\nVersion: 0.1\n")
+    (dist / "entry_points.txt").write_text("[iosg.segmenters]\nbroken = broken_iosg_plugin:Segmenter\n")
+    return site
+
+
+def test_example_plugin_is_listed_and_used_through_the_cli(plugin_site, tmp_path):
+    env = {"PYTHONPATH": str(plugin_site)}
+    res = iosg("plugins", "list", env=env)
+    assert res.returncode == 0, res.stderr
+    lines = res.stdout.splitlines()
+    assert any("shape-color" in l and "plugin iosg-plugin-example" in l and "loaded" in l for l in lines)
+    assert any("color-clusters" in l and "loaded" in l for l in lines)
+    assert any("broken" in l and "failed" in l and "this plugin is broken" in l for l in lines)
+    assert any("depth" in l and "built-in" in l and "loaded" in l for l in lines)
+    out = tmp_path / "s.png"
+    res = iosg("scenes", "render", "confusing-01", "--segmenter", "color-clusters", "--similarity", "shape-color",
+               "--out", str(out), env=env)
+    assert res.returncode == 0, res.stderr
+    assert out.exists() and "segments; scores" in res.stdout
+    assert "broken" in res.stderr and "failed to load" in res.stderr      # warned, and the rest kept working
+
+
+def test_autoload_switch_keeps_only_builtins(plugin_site):
+    res = iosg("plugins", "list", env={"PYTHONPATH": str(plugin_site), "IOSG_DISABLE_PLUGIN_AUTOLOAD": "1"})
+    assert res.returncode == 0
+    assert "shape-color" not in res.stdout and "broken" not in res.stdout and "color-hist" in res.stdout

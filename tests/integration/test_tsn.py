@@ -1,0 +1,155 @@
+"""gen-data on a tiny config, the TSN's shapes, training, checkpoints and resume."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from iosg_cli.data.dataset import load_index, load_split
+from iosg_cli.errors import IosgError
+from iosg_cli.models.tsn import TSN, load_tsn, save_tsn
+from iosg_cli.train.tsn import TSNTrainConfig, config_from_options, episode, loss_terms, train_tsn
+
+
+def iosg(*args):
+    return subprocess.run([sys.executable, "-m", "iosg_cli", *args], capture_output=True, text=True)
+
+
+@pytest.fixture(scope="module")
+def tiny_data(tmp_path_factory):
+    out = tmp_path_factory.mktemp("data")
+    res = iosg("gen-data", "--out", str(out), "--limit", "24", "--views", "3", "--refs", "2", "--random-urdfs", "0",
+               "--novel", "0", "--workers", "2", "--seed", "1")
+    assert res.returncode == 0, res.stderr
+    return out
+
+
+def test_gen_data_writes_the_documented_files_with_splits_by_object(tiny_data):
+    index = load_index(tiny_data)
+    assert index["version"] == 1 and index["config"]["views_per_object"] == 3
+    objects = [e for e in index["objects"] if e["views"]]
+    assert len(objects) >= 20
+    ids = [e["id"] for e in objects]
+    assert len(ids) == len(set(ids))                         # every object in exactly one split
+    assert {"train", "val", "test"} >= {e["split"] for e in objects}
+    for e in objects:
+        with np.load(tiny_data / e["file"]) as data:
+            assert data["views_rgb"].shape == (e["views"], 32, 32, 3) and data["views_rgb"].dtype == np.uint8
+            assert data["views_depth"].shape == (e["views"], 32, 32)
+            assert data["refs_mask"].shape == (e["refs"], 32, 32) and data["refs_mask"].any()
+            assert json.loads(str(data["meta"]))["id"] == e["id"]
+    # resumable: a second run makes nothing again
+    before = {p.name: p.stat().st_mtime_ns for p in (tiny_data / "objects").iterdir()}
+    assert iosg("gen-data", "--out", str(tiny_data), "--limit", "24", "--views", "3", "--refs", "2",
+                "--random-urdfs", "0", "--novel", "0", "--seed", "1").returncode == 0
+    assert {p.name: p.stat().st_mtime_ns for p in (tiny_data / "objects").iterdir()} == before
+
+
+@pytest.mark.parametrize("mode, channels", [("crop-rgbd", 4), ("rgbd", 4), ("rgb", 3)])
+def test_tsn_shapes(mode, channels):
+    model = TSN(**config_from_options(input_mode=mode, width=8).to_dict())
+    x = torch.rand(5, channels, 32, 32)
+    emb = model.embed(x)
+    assert emb.shape == (5, 128)
+    assert torch.allclose(emb.norm(dim=1), torch.ones(5), atol=1e-5)
+    assert model(x[:1], x).shape == (5,)
+    assert TSN(arch="resnet50", width=8).embed(torch.rand(2, 4, 32, 32)).shape == (2, 128)
+
+
+def test_loss_decreases_on_a_tiny_dataset(tiny_data):
+    torch.manual_seed(0)
+    train = load_split(tiny_data, "train")
+    model = TSN(width=8)
+    cfg = TSNTrainConfig(objects_per_episode=6, views_per_object=3)
+    opt = torch.optim.Adam(model.parameters(), lr=5e-4)
+    rng = np.random.default_rng(0)
+    views, refs, labels = episode(train, cfg, rng, "crop-rgbd")
+    losses = []
+    for _ in range(25):
+        loss = sum(loss_terms(model, views, refs, labels, cfg, "both").values())
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(float(loss))
+    assert losses[-1] < 0.7 * losses[0]
+
+
+def test_checkpoint_round_trip_is_bit_exact(tmp_path):
+    model = TSN(width=8, input_mode="rgbd").eval()
+    save_tsn(model, tmp_path / "ckpt")
+    config = json.loads((tmp_path / "ckpt" / "config.json").read_text())
+    assert config["type"] == "tsn" and config["input_mode"] == "rgbd"
+    loaded = load_tsn(tmp_path / "ckpt")
+    for (k, a), (_, b) in zip(model.state_dict().items(), loaded.state_dict().items()):
+        assert torch.equal(a, b), k
+    x = torch.rand(3, 4, 32, 32)
+    with torch.no_grad():
+        assert torch.equal(model.embed(x), loaded.embed(x))
+
+
+def test_corrupted_checkpoints_are_refused(tmp_path):
+    model = TSN(width=8)
+    folder = save_tsn(model, tmp_path / "good")
+    weights = folder / "model.safetensors"
+    truncated = tmp_path / "truncated"
+    save_tsn(model, truncated)
+    data = (truncated / "model.safetensors").read_bytes()
+    (truncated / "model.safetensors").write_bytes(data[: len(data) // 2])
+    with pytest.raises(IosgError, match="corrupted or truncated") as info:
+        load_tsn(truncated)
+    assert "model.safetensors" in str(info.value)
+    wrong = tmp_path / "wrong"
+    save_tsn(TSN(width=16), wrong)
+    (wrong / "config.json").write_text((folder / "config.json").read_text())   # config says width 8
+    with pytest.raises(IosgError, match="do not fit") as info:
+        load_tsn(wrong)
+    assert "size mismatch" in str(info.value)
+    pickled = tmp_path / "pickled"
+    pickled.mkdir()
+    torch.save(model.state_dict(), pickled / "pytorch_model.bin")
+    with pytest.raises(IosgError, match="pickle"):
+        load_tsn(pickled)
+    with pytest.raises(IosgError, match="pickle"):
+        load_tsn(pickled / "pytorch_model.bin")
+    other = tmp_path / "other"
+    save_tsn(model, other)
+    cfg = json.loads((other / "config.json").read_text())
+    cfg["type"] = "dqn"
+    (other / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(IosgError, match="expected 'tsn'"):
+        load_tsn(other)
+    assert weights.exists()
+
+
+def test_resume_continues_at_the_same_step_and_matches_an_uninterrupted_run(tiny_data, tmp_path):
+    mcfg = config_from_options(width=8)
+    kw = dict(objects_per_episode=6, views_per_object=2, val_episodes=20, threads=1)
+    straight = train_tsn(tiny_data, tmp_path / "a", mcfg, TSNTrainConfig(steps=6, checkpoint_every=3, val_every=3, **kw))
+    train_tsn(tiny_data, tmp_path / "b", mcfg, TSNTrainConfig(steps=3, checkpoint_every=3, val_every=3, **kw))
+    assert (tmp_path / "b" / "checkpoints" / "last").read_text().strip() == "00000003"
+    resumed = train_tsn(tiny_data, tmp_path / "b", mcfg, TSNTrainConfig(steps=6, checkpoint_every=3, val_every=3, **kw))
+    assert [h["step"] for h in resumed["history"]] == list(range(1, 7))
+    assert [h["loss"] for h in resumed["history"]] == [h["loss"] for h in straight["history"]]
+    a = load_tsn(tmp_path / "a" / "checkpoints" / "00000006")
+    b = load_tsn(tmp_path / "b" / "checkpoints" / "00000006")
+    for (k, x), (_, y) in zip(a.state_dict().items(), b.state_dict().items()):
+        assert torch.equal(x, y), k
+
+
+def test_train_and_eval_tsn_through_the_cli(tiny_data, tmp_path):
+    run = tmp_path / "run"
+    res = iosg("train-tsn", "--data", str(tiny_data), "--run", str(run), "--steps", "4", "--width", "8",
+               "--objects-per-episode", "5", "--checkpoint-every", "2")
+    assert res.returncode == 0, res.stderr
+    assert (run / "training_curve.png").exists()
+    out = tmp_path / "eval.json"
+    res = iosg("eval-tsn", "--data", str(tiny_data), "--model", str(run / "checkpoints" / "00000004"),
+               "--split", "train", "--ways", "3", "--episodes", "30", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    result = json.loads(out.read_text())["results"][0]
+    assert result["split"] == "train" and result["ways"] == 3 and 0.0 <= result["accuracy"] <= 1.0
+    res = iosg("eval-tsn", "--data", str(tiny_data), "--model", str(run), "--split", "novel")
+    assert res.returncode == 2 and "fix:" in res.stderr
