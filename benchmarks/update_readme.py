@@ -42,6 +42,29 @@ def table() -> str:
         for task, s in (_load("shipped_random.json") or {}).get("by_task", {}).items():
             rows.append(f"| random policy on the shipped {task} cases | {100 * s['success_rate']:.1f} % success, "
                         f"{s['mean_motions']:.2f} motions ({s['trials']} trials) | - | 2 CPU cores |")
+    seg = _load("segmenter.json")
+    if seg:
+        for name, r in seg.items():
+            rows.append(f"| `depth` segmenter vs `oracle` on {name} ({r['scenes']} scenes, {r['objects']} objects) | "
+                        f"{100 * r['found_fraction']:.1f} % of objects found (IoU >= 0.5), mean IoU "
+                        f"{r['mean_iou_matched']:.3f}, {100 * r['spurious_fraction']:.1f} % spurious segments, "
+                        f"{r['ms_per_image']:.0f} ms per image | - | 2 CPU cores |")
+    tsn = _load("tsn_eval.json")
+    if tsn:
+        bars = {"test": ">= 96 %", "novel": ">= 90 %", "household": ">= 85 % (on a held-out household set)"}
+        for r in tsn["results"]:
+            rows.append(f"| TSN {tsn['ways']}-way 1-shot, split `{r['split']}` ({r['objects']} objects, "
+                        f"{r['episodes']} episodes) | {100 * r['accuracy']:.1f} % ± {100 * r['ci95']:.1f} | "
+                        f"{bars.get(r['split'], '-')} | 2 CPU cores |")
+    speed = _load("tsn_speed.json")
+    if speed:
+        rows.append(f"| TSN scoring of {speed['segments']} segments + reference | {speed['ms_median']:.1f} ms median, "
+                    f"{speed['ms_p90']:.1f} ms p90 | <= 20 ms | {speed['threads']} CPU threads |")
+    abl = _load("tsn_ablation.json")
+    if abl:
+        for r in abl["results"]:
+            rows.append(f"| ablation: input `{r['input']}`, loss `{r['loss']}`, split `{r['split']}` | "
+                        f"{100 * r['accuracy']:.1f} % ± {100 * r['ci95']:.1f} | - | 2 CPU cores |")
     return "\n".join(rows)
 
 

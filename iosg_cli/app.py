@@ -11,7 +11,7 @@ from iosg_cli.commands import plugins as plugins_cmd
 from iosg_cli.commands import scenes as scenes_cmd
 from iosg_cli.commands.data import gen_data_command
 from iosg_cli.commands.eval import eval_command
-from iosg_cli.commands.tsn import eval_tsn_command, train_tsn_command
+from iosg_cli.commands.tsn import eval_tsn_command, train_tsn_command, tsn_ablation_command
 
 app = typer.Typer(
     name="iosg",
@@ -26,6 +26,7 @@ app.command("eval")(eval_command)
 app.command("gen-data")(gen_data_command)
 app.command("train-tsn")(train_tsn_command)
 app.command("eval-tsn")(eval_tsn_command)
+app.command("tsn-ablation")(tsn_ablation_command)
 
 
 def _version(value: bool):

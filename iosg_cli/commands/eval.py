@@ -42,6 +42,9 @@ def eval_command(
     out: Path = typer.Option(Path("results.json"), "--out", "-o", help="JSON report to write."),
     record: Optional[Path] = typer.Option(None, "--record", help="Folder for per-step PNGs."),
     max_motions: Optional[int] = typer.Option(None, "--max-motions", min=1, help="Override the scenes' motion limits."),
+    similarity: Optional[str] = typer.Option(None, "--similarity", help="Give policies the similarity heightmap S "
+                                                                         "of this backend (tsn, color-hist, ...)."),
+    segmenter: str = typer.Option("depth", "--segmenter", help="Segmenter used with --similarity."),
 ):
     """Run a policy on scenes, N trials each, with the paper's protocol; print a table and write JSON."""
     from iosg_cli.evaluation.runner import EvalConfig, run_evaluation, summarise
@@ -49,9 +52,15 @@ def eval_command(
     from iosg_cli.policy import POLICIES
 
     POLICIES.get(policy)
+    if similarity:
+        from iosg_cli.perception import SEGMENTERS, SIMILARITY
+
+        SIMILARITY.get(similarity)
+        SEGMENTERS.get(segmenter)
     files = expand_scenes(scenes)
     config = EvalConfig(policy=policy, trials=trials, seed=seed, workers=workers,
-                        record_dir=str(record) if record else None, max_motions=max_motions)
+                        record_dir=str(record) if record else None, max_motions=max_motions,
+                        similarity=similarity, segmenter=segmenter)
     with progress_bar() as bar:
         task = bar.add_task(f"{policy} on {len(files)} scene(s)", total=len(files) * trials)
         results = run_evaluation(files, config, progress=lambda r: bar.advance(task))

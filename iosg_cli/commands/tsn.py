@@ -86,3 +86,32 @@ def eval_tsn_command(
     console.print(table)
     atomic_write_json(out, {"ways": ways, "episodes": episodes, "seed": seed, "results": rows})
     console.print(f"wrote {out}")
+
+
+ABLATIONS = (("crop-rgbd", "both"), ("rgbd", "both"), ("rgb", "both"), ("crop-rgbd", "bce"), ("crop-rgbd", "triplet"))
+
+
+def tsn_ablation_command(
+    data: Path = typer.Option(..., "--data", help="Dataset folder from 'iosg gen-data'."),
+    out_dir: Path = typer.Option(..., "--out-dir", help="One run folder per variant is made (or resumed) here."),
+    steps: int = typer.Option(3000, "--steps", min=1, help="Training steps per variant."),
+    splits: List[str] = typer.Option(["test", "novel"], "--split"),
+    ways: int = typer.Option(5, "--ways", min=2),
+    episodes: int = typer.Option(1000, "--episodes", min=10),
+    seed: int = typer.Option(0, "--seed"),
+    out: Path = typer.Option(Path("tsn_ablation.json"), "--out", "-o"),
+):
+    """The paper's Table II in one command: train every input / loss variant (resumably), then evaluate them all."""
+    from iosg_cli.train.tsn import TSNTrainConfig, config_from_options, train_tsn
+
+    runs = []
+    with progress_bar() as bar:
+        task = bar.add_task("ablation runs", total=len(ABLATIONS) * steps)
+        for k, (mode, loss) in enumerate(ABLATIONS):
+            run = out_dir / f"{mode}-{loss}"
+            train_tsn(data, run, config_from_options(input_mode=mode, loss=loss),
+                      TSNTrainConfig(steps=steps, seed=seed, checkpoint_every=max(1, steps // 4),
+                                     val_every=max(1, steps // 4)),
+                      progress=lambda step, rec, k=k: bar.update(task, completed=k * steps + step))
+            runs.append(str(run))
+    eval_tsn_command(data=data, models=runs, splits=splits, ways=ways, episodes=episodes, seed=seed, out=out)

@@ -2,7 +2,8 @@
 
 Known families (blocks in the eight block colours and five more, blocks with
 procedural and image textures, pybullet_data random_urdfs 000-149 as they come
-and 200-349 with random patch textures) are divided 70 / 10 / 20 into
+200-349 with random patch textures and 350-499 light with small dark prints)
+are divided 70 / 10 / 20 into
 train / val / test by a stable hash of the object id. The novel split holds families never used for training
 (random_urdfs 500-599 with procedural noise textures, pybullet_data toys and
 objects). Objects given with ``--objects`` form a split of their own.
@@ -81,6 +82,15 @@ def builtin_catalog(n_random_urdfs: int = 150, n_novel: int = 80, n_patches: int
             names = rng.choice(PALETTE_NAMES, size=3, replace=False)
             tex = TextureSpec(kind="patches", colors=tuple(parse_color(str(n)) for n in names), scale=6, seed=k)
             known(f"patched-urdf-{k:03d}", "random_urdfs-patches", ObjectSpec(name=path.stem, urdf=str(path), texture=tex))
+    # light objects told apart by small dark prints (labels, seams, studs): white, cream and grey bases
+    for k in range(350, 350 + n_patches):
+        path = root / "random_urdfs" / f"{k:03d}" / f"{k:03d}.urdf"
+        if path.exists():
+            base = ("white", "block", "pink", "yellow")[k % 4]
+            marks = rng.choice(["black", "red", "blue", "green", "brown", "indigo"], size=2, replace=False)
+            tex = TextureSpec(kind="patches", colors=(parse_color(base), parse_color(base), parse_color(base),
+                                                      *(parse_color(str(n)) for n in marks)), scale=5, seed=k)
+            known(f"printed-urdf-{k:03d}", "random_urdfs-printed", ObjectSpec(name=path.stem, urdf=str(path), texture=tex))
     for k in range(500, 500 + n_novel):
         path = root / "random_urdfs" / f"{k:03d}" / f"{k:03d}.urdf"
         if path.exists():

@@ -78,6 +78,8 @@ def panel(obs: Observation, action: Action | None = None, push_length: float = 0
         hm_color = draw_action(hm_color, action, n)
         hm_depth = draw_action(hm_depth, action, n)
     tiles = [("camera", obs.rgb), ("colour heightmap", hm_color), ("depth heightmap", hm_depth)]
+    if obs.similarity is not None and not extra:
+        tiles.append(("S heightmap", similarity_colormap(obs.similarity)))
     if extra:
         tiles.extend(extra)
     if obs.reference is not None:

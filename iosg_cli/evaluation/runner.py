@@ -28,6 +28,8 @@ class EvalConfig:
     record_dir: str | None = None
     max_motions: int | None = None      # overrides the scenes' limits
     policy_options: tuple = ()          # (key, value) pairs passed to the policy factory
+    similarity: str | None = None       # fill Observation.similarity with this backend's S heightmap
+    segmenter: str = "depth"            # the segmenter used with ``similarity``
 
 
 @dataclass
@@ -71,9 +73,10 @@ def run_trial(scene_file: str, trial: int, config: EvalConfig) -> TrialResult:
     rng = np.random.default_rng(seed)
     policy = make_policy(config.policy, **dict(config.policy_options))
     record = Path(config.record_dir) / scene.name / f"trial_{trial:03d}" if config.record_dir else None
+    perceive = _perception(config)
     with TabletopEnv() as env:
         report = env.load(scene, rng)
-        obs = env.observe()
+        obs = perceive(env.observe())
         task = make_task(scene)
         state = task.start(obs)
         result = TrialResult(scene.name, str(scene_file), scene.task, trial, seed, False, 0, report.valid,
@@ -91,7 +94,7 @@ def run_trial(scene_file: str, trial: int, config: EvalConfig) -> TrialResult:
             if record is not None:
                 write_step(record, state.motions, obs, action, env.config.primitives.push_length)
             step = env.step(action, obs.heightmaps.depth)
-            obs = env.observe()
+            obs = perceive(env.observe())
             after = scene_features(obs.truth, obs.heightmaps.depth)
             state = task.update(state, obs, step)
             result.grasps += action.primitive.value == "grasp"
@@ -107,6 +110,23 @@ def run_trial(scene_file: str, trial: int, config: EvalConfig) -> TrialResult:
         result.valid = not state.reason.startswith("invalid")
     result.seconds = time.perf_counter() - started
     return result
+
+
+def _perception(config: EvalConfig):
+    """A function adding the similarity heightmap to observations (identity without --similarity)."""
+    if not config.similarity:
+        return lambda obs: obs
+    from iosg_cli.perception import SEGMENTERS, SIMILARITY
+    from iosg_cli.perception.pipeline import observation_reference, similarity_map
+
+    segmenter, similarity = SEGMENTERS.create(config.segmenter), SIMILARITY.create(config.similarity)
+
+    def perceive(obs):
+        if obs.reference_view is not None and obs.reference_view.mask.any():
+            obs.similarity = similarity_map(obs, observation_reference(obs), segmenter, similarity).heightmap
+        return obs
+
+    return perceive
 
 
 def _run_job(job):

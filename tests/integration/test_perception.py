@@ -109,3 +109,27 @@ def test_autoload_switch_keeps_only_builtins(plugin_site):
     res = iosg("plugins", "list", env={"PYTHONPATH": str(plugin_site), "IOSG_DISABLE_PLUGIN_AUTOLOAD": "1"})
     assert res.returncode == 0
     assert "shape-color" not in res.stdout and "broken" not in res.stdout and "color-hist" in res.stdout
+
+
+def test_eval_gives_policies_the_similarity_heightmap(tmp_path):
+    import cv2
+
+    from iosg_cli.evaluation.runner import EvalConfig, _perception
+    from iosg_cli.scene.loader import load_scene
+    from iosg_cli.scene.shipped import shipped_root
+
+    with TabletopEnv() as env:
+        env.load(load_scene(shipped_root() / "confusing" / "confusing-03.yaml"), np.random.default_rng(0))
+        obs = _perception(EvalConfig(similarity="oracle", segmenter="oracle"))(env.observe())
+    target = obs.truth.seg_heightmap == obs.truth.target_id
+    assert obs.similarity.shape == obs.heightmaps.depth.shape
+    assert obs.similarity[target].mean() > 0.95 and obs.similarity[~target].max() == 0.0
+    record = tmp_path / "rec"
+    res = iosg("eval", "confusing-03", "--policy", "random", "--trials", "1", "--max-motions", "1", "--similarity",
+               "color-hist", "--record", str(record), "--out", str(tmp_path / "r.json"))
+    assert res.returncode == 0, res.stderr
+    first = cv2.imread(str(sorted(record.rglob("step_00.png"))[0]))
+    plain = tmp_path / "plain"
+    iosg("eval", "confusing-03", "--policy", "random", "--trials", "1", "--max-motions", "1", "--record", str(plain),
+         "--out", str(tmp_path / "r2.json"))
+    assert first.shape[1] > cv2.imread(str(sorted(plain.rglob("step_00.png"))[0])).shape[1]   # one more tile: S
