@@ -41,8 +41,17 @@ def main():
         t0 = time.perf_counter()
         model.score_crops(ref, segs)
         times.append(time.perf_counter() - t0)
-    report = {"segments": args.segments, "threads": args.threads, "ms_mean": 1000 * float(np.mean(times)),
-              "ms_median": 1000 * float(np.median(times)), "ms_p90": 1000 * float(np.percentile(times, 90)),
+    ref_emb = model.embed_reference(ref)
+    cached = []
+    for _ in range(args.repeats):
+        t0 = time.perf_counter()
+        model.score_crops(ref, segs, ref_emb)
+        cached.append(time.perf_counter() - t0)
+    report = {"segments": args.segments, "threads": args.threads,
+              "with_reference": {"ms_mean": 1000 * float(np.mean(times)), "ms_median": 1000 * float(np.median(times)),
+                                 "ms_p90": 1000 * float(np.percentile(times, 90))},
+              "reference_cached": {"ms_mean": 1000 * float(np.mean(cached)), "ms_median": 1000 * float(np.median(cached)),
+                                   "ms_p90": 1000 * float(np.percentile(cached, 90))},
               "model": model.config.to_dict()}
     atomic_write_json(args.out, report)
     print(report)

@@ -58,8 +58,11 @@ def table() -> str:
                         f"{bars.get(r['split'], '-')} | 2 CPU cores |")
     speed = _load("tsn_speed.json")
     if speed:
-        rows.append(f"| TSN scoring of {speed['segments']} segments + reference | {speed['ms_median']:.1f} ms median, "
-                    f"{speed['ms_p90']:.1f} ms p90 | <= 20 ms | {speed['threads']} CPU threads |")
+        w, c = speed["with_reference"], speed["reference_cached"]
+        rows.append(f"| TSN scoring of {speed['segments']} segments, reference embedded in the same call (8 views) | "
+                    f"{w['ms_median']:.1f} ms median, {w['ms_p90']:.1f} ms p90 | <= 20 ms | {speed['threads']} CPU threads |")
+        rows.append(f"| TSN scoring of {speed['segments']} segments, reference embedding reused (as `--similarity tsn` does) | "
+                    f"{c['ms_median']:.1f} ms median, {c['ms_p90']:.1f} ms p90 | <= 20 ms | {speed['threads']} CPU threads |")
     abl = _load("tsn_ablation.json")
     if abl:
         for r in abl["results"]:

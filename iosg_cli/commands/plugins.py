@@ -26,6 +26,10 @@ def list_plugins():
         table.add_column(col)
     for r in records:
         origin = "built-in" if r.distribution == "iosg" else f"plugin {r.distribution}"
-        status = "[green]loaded" if r.loaded else f"[red]failed: {r.error}"
+        status = "[green]loaded" if r.loaded else "[red]failed (see below)"
         table.add_row(r.kind, r.name, origin, r.value, status)
     console.print(table)
+    for r in records:
+        if not r.loaded:
+            console.print(f"[red]failed[/] {r.kind} {r.name} ({r.value}, from {r.distribution}): {r.error}",
+                          soft_wrap=True, highlight=False)

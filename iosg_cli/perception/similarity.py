@@ -71,6 +71,14 @@ class TSNSimilarity:
         self.model = load_tsn(model)
         self.device = device
         self.crop_size = self.model.config.crop_size
+        self._reference_key: bytes | None = None
+        self._reference_embedding = None
 
     def score(self, reference: Reference, segments: list[Segment]) -> np.ndarray:
-        return self.model.score_crops(reference.crop, [s.crop for s in segments])
+        import hashlib
+
+        crop = reference.crop
+        key = hashlib.sha1(crop.rgb.tobytes() + crop.rel_depth.tobytes() + crop.mask.tobytes()).digest()
+        if key != self._reference_key:          # the same target is searched for over many steps
+            self._reference_key, self._reference_embedding = key, self.model.embed_reference(crop)
+        return self.model.score_crops(crop, [s.crop for s in segments], self._reference_embedding)

@@ -99,7 +99,7 @@ def n_way_accuracy(model: TSN, objects: list[ObjectCrops], ways: int, episodes: 
     view_emb = torch.cat([model.embed(_tensor([objects[k].views[v] for k, v in flat_views[s:s + 512]], mode))
                           for s in range(0, len(flat_views), 512)])
     index = {kv: n for n, kv in enumerate(flat_views)}
-    ref_emb = {k: model.embed(_tensor(o.refs, mode)) for k, o in enumerate(objects)}
+    ref_emb = {k: model.reference_embeddings(_tensor(o.refs, mode)) for k, o in enumerate(objects)}   # (V, R, D)
     rng = np.random.default_rng(seed)
     correct = 0
     for _ in range(episodes):
@@ -107,8 +107,8 @@ def n_way_accuracy(model: TSN, objects: list[ObjectCrops], ways: int, episodes: 
         others = [int(x) for x in rng.choice([k for k in range(len(objects)) if k != target], ways - 1, replace=False)]
         cands = [target] + others
         rows = [index[(k, int(rng.integers(len(objects[k].views))))] for k in cands]
-        ref = ref_emb[target][int(rng.integers(len(objects[target].refs)))]
-        scores = model.relate(ref[None, :], view_emb[rows])
+        ref = ref_emb[target][:, int(rng.integers(len(objects[target].refs)))]
+        scores = model.score_embeddings(ref, view_emb[rows])
         correct += int(torch.argmax(scores).item() == 0)
     acc = correct / episodes
     half = 1.96 * np.sqrt(acc * (1 - acc) / episodes)
@@ -121,7 +121,10 @@ def train_tsn(data_dir: str | Path, run_dir: str | Path, model_config: TSNConfig
     torch.set_num_threads(cfg.threads)
     run_dir = Path(run_dir)
     train = load_split(data_dir, "train")
-    val = load_split(data_dir, "val")
+    try:
+        val = load_split(data_dir, "val")
+    except IosgError:
+        val = []                   # no validation split: train without validation
     last = last_checkpoint(run_dir) if resume else None
     if last is not None:
         model = load_tsn(last)
@@ -154,8 +157,9 @@ def train_tsn(data_dir: str | Path, run_dir: str | Path, model_config: TSNConfig
         optimizer.step()
         step += 1
         record = {"step": step, "loss": loss.item(), **{k: v.item() for k, v in terms.items()}}
-        if step % cfg.val_every == 0 or step == cfg.steps:
-            record["val"] = n_way_accuracy(model, val, cfg.ways, cfg.val_episodes, seed=1234)["accuracy"]
+        if (step % cfg.val_every == 0 or step == cfg.steps) and len(val) >= 2:
+            ways = min(cfg.ways, len(val))      # tiny datasets: as many ways as there are objects
+            record["val"] = n_way_accuracy(model, val, ways, cfg.val_episodes, seed=1234)["accuracy"]
         history.append(record)
         if progress:
             progress(step, record)

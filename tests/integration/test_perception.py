@@ -95,7 +95,8 @@ def test_example_plugin_is_listed_and_used_through_the_cli(plugin_site, tmp_path
     lines = res.stdout.splitlines()
     assert any("shape-color" in l and "plugin iosg-plugin-example" in l and "loaded" in l for l in lines)
     assert any("color-clusters" in l and "loaded" in l for l in lines)
-    assert any("broken" in l and "failed" in l and "this plugin is broken" in l for l in lines)
+    assert any("broken" in l and "failed" in l for l in lines)
+    assert any(l.startswith("failed segmenter broken") and "this plugin is broken" in l for l in lines)
     assert any("depth" in l and "built-in" in l and "loaded" in l for l in lines)
     out = tmp_path / "s.png"
     res = iosg("scenes", "render", "confusing-01", "--segmenter", "color-clusters", "--similarity", "shape-color",
@@ -133,3 +134,23 @@ def test_eval_gives_policies_the_similarity_heightmap(tmp_path):
     iosg("eval", "confusing-03", "--policy", "random", "--trials", "1", "--max-motions", "1", "--record", str(plain),
          "--out", str(tmp_path / "r2.json"))
     assert first.shape[1] > cv2.imread(str(sorted(plain.rglob("step_00.png"))[0])).shape[1]   # one more tile: S
+
+
+def test_shipped_tsn_picks_the_target_among_distractors(tmp_path):
+    from iosg_cli.models.tsn import load_tsn
+    from iosg_cli.scene.loader import load_scene
+    from iosg_cli.scene.shipped import shipped_root
+
+    model = load_tsn()                     # zoo/tsn-default
+    assert model.config.type == "tsn" and not model.training
+    hits = 0
+    names = ["confusing-01", "confusing-02", "confusing-03", "confusing-04"]
+    for name in names:
+        with TabletopEnv() as env:
+            env.load(load_scene(shipped_root() / "confusing" / f"{name}.yaml"), np.random.default_rng(0))
+            obs = env.observe()
+        result = similarity_map(obs, observation_reference(obs), "oracle", "tsn")
+        hits += result.segments[int(np.argmax(result.scores))].object_id == obs.truth.target_id
+    assert hits >= 3, f"the TSN ranked the target first in {hits} of {len(names)} confusing cases"
+    res = iosg("scenes", "render", "confusing-01", "--similarity", "tsn", "--out", str(tmp_path / "s.png"))
+    assert res.returncode == 0, res.stderr

@@ -73,7 +73,7 @@ def test_loss_decreases_on_a_tiny_dataset(tiny_data):
         opt.zero_grad()
         loss.backward()
         opt.step()
-        losses.append(float(loss))
+        losses.append(loss.item())
     assert losses[-1] < 0.7 * losses[0]
 
 

@@ -21,6 +21,7 @@ class TSNConfig:
     relation_hidden: int = 256
     crop_size: int = 32
     loss: str = "both"              # what it was trained with; 'triplet' models score by cosine similarity
+    reference_views: int = 8        # the reference is scored in 1, 4 (rotations) or 8 (and mirrored) orientations
 
     @property
     def in_channels(self) -> int:
@@ -30,6 +31,8 @@ class TSNConfig:
         for field, options in (("input_mode", INPUT_MODES), ("loss", LOSSES), ("arch", ARCHS)):
             if getattr(self, field) not in options:
                 raise ValueError(f"{field} must be one of {', '.join(options)}, got {getattr(self, field)!r}")
+        if self.reference_views not in (1, 4, 8):
+            raise ValueError(f"reference_views must be 1, 4 or 8, got {self.reference_views!r}")
         if self.type != "tsn":
             raise ValueError(f"config type is {self.type!r}, expected 'tsn'")
         return self

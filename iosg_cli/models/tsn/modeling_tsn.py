@@ -108,17 +108,38 @@ class TSN(nn.Module, PyTorchModelHubMixin, library_name="iosg", tags=["iosg", "t
     def forward(self, ref: torch.Tensor, seg: torch.Tensor) -> torch.Tensor:
         return self.relate(self.embed(ref), self.embed(seg))
 
+    def reference_embeddings(self, x: torch.Tensor) -> torch.Tensor:
+        """(V, N, D): embeddings of reference crops turned by 0/90/180/270 degrees (and mirrored when V = 8).
+
+        A reference shows the target in another pose; scoring it in several
+        orientations and averaging makes the match less sensitive to that pose.
+        """
+        views = [torch.rot90(x, k, dims=(2, 3)) for k in range(4)]
+        views += [torch.flip(v, dims=(3,)) for v in views]
+        views = views[: self.config.reference_views]
+        return self.embed(torch.cat(views)).reshape(len(views), x.shape[0], -1)
+
+    def score_embeddings(self, ref_views: torch.Tensor, seg: torch.Tensor) -> torch.Tensor:
+        """Probabilities (M,) for one reference's view embeddings (V, D) against segment embeddings (M, D)."""
+        return torch.sigmoid(self.relate(ref_views[:, None, :], seg[None, :, :])).mean(dim=0)
+
     def crops_tensor(self, crops) -> torch.Tensor:
         return torch.from_numpy(np.stack([c.channels(self.config.input_mode) for c in crops]))
 
     @torch.no_grad()
-    def score_crops(self, reference, crops) -> np.ndarray:
+    def embed_reference(self, reference) -> torch.Tensor:
+        """(V, D) view embeddings of one reference crop (compute once per target, reuse every step)."""
+        self.eval()
+        return self.reference_embeddings(self.crops_tensor([reference]))[:, 0]
+
+    @torch.no_grad()
+    def score_crops(self, reference, crops, reference_embedding: torch.Tensor | None = None) -> np.ndarray:
         """Probability that each crop shows the reference's object."""
         if not crops:
             return np.zeros(0, np.float32)
         self.eval()
-        emb = self.embed(torch.cat([self.crops_tensor([reference]), self.crops_tensor(crops)]))
-        return torch.sigmoid(self.relate(emb[:1], emb[1:])).numpy().astype(np.float32)
+        ref_views = self.embed_reference(reference) if reference_embedding is None else reference_embedding
+        return self.score_embeddings(ref_views, self.embed(self.crops_tensor(crops))).numpy().astype(np.float32)
 
 
 def save_tsn(model: TSN, folder: str | Path) -> Path:
