@@ -115,19 +115,19 @@ def generate_object(obj: CatalogObject, others: list[CatalogObject], cfg: GenDat
         except Exception:   # unreadable leftovers are made again
             pass
     rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, zlib.crc32(obj.id.encode())]))
-    views, refs = [], []
-    for _ in range(cfg.views_per_object * 3):
-        if len(views) >= cfg.views_per_object:
-            break
-        crop = _one_view(obj, others, rng, cfg, alone=False)
-        if crop is not None:
-            views.append(crop)
-    for _ in range(cfg.refs_per_object * 3):
-        if len(refs) >= cfg.refs_per_object:
-            break
-        crop = _one_view(obj, others, rng, cfg, alone=True)
-        if crop is not None:
-            refs.append(crop)
+
+    def collect(count: int, alone: bool) -> list:
+        crops = []
+        for _ in range(count * 3):          # a view can fail (object hidden, neighbour unloadable)
+            if len(crops) >= count:
+                break
+            crop = _one_view(obj, others, rng, cfg, alone=alone)
+            if crop is not None:
+                crops.append(crop)
+        return crops
+
+    views = collect(cfg.views_per_object, alone=False)
+    refs = collect(cfg.refs_per_object, alone=True)
     if not views or not refs:
         return {**entry, "views": 0, "refs": 0, "skipped": "never visible enough"}
     vr, vd, vm = _stack(views)
