@@ -66,7 +66,8 @@ def table() -> str:
     abl = _load("tsn_ablation.json")
     if abl:
         for r in abl["results"]:
-            rows.append(f"| ablation: input `{r['input']}`, loss `{r['loss']}`, split `{r['split']}` | "
+            rows.append(f"| ablation ({abl.get('steps_per_variant', '?')} steps per variant): input `{r['input']}`, "
+                        f"loss `{r['loss']}`, split `{r['split']}` | "
                         f"{100 * r['accuracy']:.1f} % ± {100 * r['ci95']:.1f} | - | 2 CPU cores |")
     return "\n".join(rows)
 

@@ -115,3 +115,8 @@ def tsn_ablation_command(
                       progress=lambda step, rec, k=k: bar.update(task, completed=k * steps + step))
             runs.append(str(run))
     eval_tsn_command(data=data, models=runs, splits=splits, ways=ways, episodes=episodes, seed=seed, out=out)
+    import json
+
+    from iosg_cli.fileio import atomic_write_json
+
+    atomic_write_json(out, {**json.loads(out.read_text()), "steps_per_variant": steps})
