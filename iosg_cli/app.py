@@ -9,6 +9,7 @@ import typer
 from iosg_cli import __version__
 from iosg_cli.commands import plugins as plugins_cmd
 from iosg_cli.commands import scenes as scenes_cmd
+from iosg_cli.commands import zoo as zoo_cmd
 from iosg_cli.commands.data import gen_data_command
 from iosg_cli.commands.eval import eval_command
 from iosg_cli.commands.tsn import eval_tsn_command, train_tsn_command, tsn_ablation_command
@@ -22,6 +23,7 @@ app = typer.Typer(
 )
 app.add_typer(scenes_cmd.app, name="scenes")
 app.add_typer(plugins_cmd.app, name="plugins")
+app.add_typer(zoo_cmd.app, name="zoo")
 app.command("eval")(eval_command)
 app.command("gen-data")(gen_data_command)
 app.command("train-tsn")(train_tsn_command)

@@ -45,6 +45,7 @@ def eval_command(
     similarity: Optional[str] = typer.Option(None, "--similarity", help="Give policies the similarity heightmap S "
                                                                          "of this backend (tsn, color-hist, ...)."),
     segmenter: str = typer.Option("depth", "--segmenter", help="Segmenter used with --similarity."),
+    model: Optional[str] = typer.Option(None, "--model", help="Checkpoint for --similarity tsn: a folder or zoo:NAME."),
 ):
     """Run a policy on scenes, N trials each, with the paper's protocol; print a table and write JSON."""
     from iosg_cli.evaluation.runner import EvalConfig, run_evaluation, summarise
@@ -57,10 +58,15 @@ def eval_command(
 
         SIMILARITY.get(similarity)
         SEGMENTERS.get(segmenter)
+    if model:
+        from iosg_cli.models.checkpoint import load_checkpoint
+        from iosg_cli.models.tsn import TSN
+
+        load_checkpoint(model, "tsn", TSN)     # resolve (and pull) once, before the workers start
     files = expand_scenes(scenes)
     config = EvalConfig(policy=policy, trials=trials, seed=seed, workers=workers,
                         record_dir=str(record) if record else None, max_motions=max_motions,
-                        similarity=similarity, segmenter=segmenter)
+                        similarity=similarity, segmenter=segmenter, model=model)
     with progress_bar() as bar:
         task = bar.add_task(f"{policy} on {len(files)} scene(s)", total=len(files) * trials)
         results = run_evaluation(files, config, progress=lambda r: bar.advance(task))

@@ -54,8 +54,8 @@ def train_tsn_command(
 
 def eval_tsn_command(
     data: Path = typer.Option(..., "--data", help="Dataset folder from 'iosg gen-data'."),
-    models: List[str] = typer.Option([], "--model", help="Checkpoint folder(s); repeat to compare (ablations). "
-                                                         "Default: the shipped TSN."),
+    models: List[str] = typer.Option([], "--model", help="Checkpoint folder(s), run folder(s) or zoo:NAME; repeat "
+                                                         "to compare (ablations). Default: zoo:tsn-default."),
     splits: List[str] = typer.Option(["test", "novel"], "--split", help="Splits to evaluate (repeatable)."),
     ways: int = typer.Option(5, "--ways", min=2),
     episodes: int = typer.Option(1000, "--episodes", min=10),

@@ -30,6 +30,7 @@ class EvalConfig:
     policy_options: tuple = ()          # (key, value) pairs passed to the policy factory
     similarity: str | None = None       # fill Observation.similarity with this backend's S heightmap
     segmenter: str = "depth"            # the segmenter used with ``similarity``
+    model: str | None = None            # checkpoint for a model-based similarity backend (path or zoo:NAME)
 
 
 @dataclass
@@ -119,7 +120,8 @@ def _perception(config: EvalConfig):
     from iosg_cli.perception import SEGMENTERS, SIMILARITY
     from iosg_cli.perception.pipeline import observation_reference, similarity_map
 
-    segmenter, similarity = SEGMENTERS.create(config.segmenter), SIMILARITY.create(config.similarity)
+    options = {"model": config.model} if config.model else {}
+    segmenter, similarity = SEGMENTERS.create(config.segmenter), SIMILARITY.create(config.similarity, **options)
 
     def perceive(obs):
         if obs.reference_view is not None and obs.reference_view.mask.any():

@@ -10,15 +10,9 @@ from iosg_cli.errors import IosgError
 PICKLE_SUFFIXES = (".bin", ".pt", ".pth", ".pkl", ".ckpt")
 
 
-def default_model(kind: str) -> Path:
-    """The checkpoint of ``kind`` shipped with iosg (zoo/<kind>-default)."""
-    package = Path(__file__).resolve().parents[1]
-    for root in (package.parent / "zoo", package / "shipped_zoo"):
-        folder = root / f"{kind}-default"
-        if (folder / "config.json").is_file():
-            return folder
-    raise IosgError(f"no default {kind} checkpoint is installed", source="--model",
-                    fix=f"pass --model with a checkpoint folder (train one with 'iosg train-{kind}')")
+def default_model(kind: str) -> str:
+    """The zoo entry of ``kind`` that ships with iosg (``zoo:<kind>-default``), checked like any zoo entry."""
+    return f"zoo:{kind}-default"
 
 
 def load_checkpoint(path, kind: str, cls):
@@ -27,6 +21,10 @@ def load_checkpoint(path, kind: str, cls):
     from safetensors import SafetensorError
     from safetensors.torch import load_file
 
+    if str(path).startswith("zoo:"):
+        from iosg_cli.zoo.resolve import resolve_model
+
+        path = resolve_model(path)
     folder = Path(path)
     if folder.is_file():
         if folder.suffix in PICKLE_SUFFIXES:

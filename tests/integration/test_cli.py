@@ -112,6 +112,7 @@ def test_wheel_carries_the_scenes(tmp_path, root):
     assert "iosg_cli/app.py" in names
     assert "iosg_cli/shipped_zoo/tsn-default/model.safetensors" in names
     assert "iosg_cli/shipped_zoo/tsn-default/config.json" in names
+    assert "iosg_cli/shipped_zoo/registry.yaml" in names
     # installed from the wheel (no checkout around it), the shipped scenes are found and run
     site = tmp_path / "site"
     assert subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", str(site),
@@ -124,6 +125,6 @@ def test_wheel_carries_the_scenes(tmp_path, root):
                          capture_output=True, text=True, cwd=tmp_path, env=env)
     root_line, count = res.stdout.split()
     assert root_line.startswith(str(site)) and int(count) == 16
-    res = subprocess.run([sys.executable, "-c", "from iosg_cli.models.checkpoint import default_model; "
-                          "print(default_model('tsn'))"], capture_output=True, text=True, cwd=tmp_path, env=env)
-    assert res.stdout.strip().startswith(str(site))
+    res = subprocess.run([sys.executable, "-c", "from iosg_cli.zoo.resolve import resolve_model; "
+                          "print(resolve_model('zoo:tsn-default'))"], capture_output=True, text=True, cwd=tmp_path, env=env)
+    assert res.stdout.strip().startswith(str(site)), res.stderr

@@ -1,0 +1,118 @@
+"""iosg zoo: list, inspect, pull, verify and export checkpoints."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.table import Table
+
+from iosg_cli.commands.ui import console, progress_bar
+
+app = typer.Typer(help="Pretrained checkpoints by name: list, info, pull, verify, export.", no_args_is_help=True)
+
+
+def _where(entry) -> str:
+    from iosg_cli.zoo.resolve import cached_files, shipped_files
+
+    places = []
+    if shipped_files(entry):
+        places.append("shipped")
+    if entry.hub is not None and cached_files(entry):
+        places.append("cached")
+    return ", ".join(places) or "not downloaded"
+
+
+@app.command("list")
+def list_models():
+    """Every entry of the registry."""
+    from iosg_cli.zoo.registry import load_registry, registry_path
+
+    table = Table(title=f"zoo ({registry_path()})")
+    for col in ("name", "kind", "description", "source", "available"):
+        table.add_column(col)
+    for e in load_registry().values():
+        source = e.hub.repo_id + "@" + e.hub.revision if e.hub else "shipped"
+        table.add_row(e.name, e.kind, e.description, source, _where(e))
+    console.print(table)
+
+
+@app.command("info")
+def info(name: str = typer.Argument(...)):
+    """Model card, metrics, files and whether they are cached."""
+    from iosg_cli.zoo.registry import get_entry
+
+    e = get_entry(name)
+    console.print(f"[bold]{e.name}[/] ({e.kind}) — {e.description}")
+    console.print(f"license: {e.license}\ncommand: {e.command}")
+    if e.hub:
+        console.print(f"hub: {e.hub.repo_id} @ {e.hub.revision}" + (f" / {e.hub.subfolder}" if e.hub.subfolder else ""))
+    if e.shipped:
+        console.print(f"shipped: {e.shipped}")
+    console.print(f"available: {_where(e)}")
+    table = Table(title="files")
+    table.add_column("file")
+    table.add_column("sha256")
+    for f in e.files:
+        table.add_row(f.path, f.sha256)
+    console.print(table)
+    metrics = Table(title="metrics")
+    metrics.add_column("metric")
+    metrics.add_column("value", justify="right")
+    for k, v in e.metrics.items():
+        metrics.add_row(k, str(v))
+    console.print(metrics)
+
+
+@app.command("pull")
+def pull(name: str = typer.Argument(...), revision: Optional[str] = typer.Option(None, "--revision")):
+    """Download an entry into the Hugging Face cache (nothing is fetched if a verified copy is cached)."""
+    from iosg_cli.zoo.registry import get_entry
+    from iosg_cli.zoo.resolve import check_hashes, cached_files, download
+
+    e = get_entry(name)
+    files = cached_files(e, revision)
+    where = "hub cache"
+    if files is None:
+        with progress_bar() as bar:
+            task = bar.add_task(f"pulling {name}", total=len(e.files))
+            files = download(e, revision, progress=lambda f: bar.advance(task))
+        where = "downloaded"
+    check_hashes(e, files, where)
+    console.print(f"{name}: {len(files)} file(s) verified ({where}) in {Path(files['config.json']).parent}")
+
+
+@app.command("verify")
+def verify():
+    """Check the sha256 of every shipped or cached file; exit 1 on any mismatch."""
+    from iosg_cli.zoo.registry import load_registry
+    from iosg_cli.zoo.resolve import cached_files, sha256_file, shipped_files
+
+    table = Table(title="zoo files")
+    for col in ("name", "file", "location", "status"):
+        table.add_column(col)
+    bad = 0
+    for e in load_registry().values():
+        for where, files in (("shipped", shipped_files(e)), ("cache", cached_files(e) if e.hub else None)):
+            if not files:
+                continue
+            for f in e.files:
+                ok = sha256_file(files[f.path]) == f.sha256
+                bad += not ok
+                table.add_row(e.name, f.path, where, "[green]ok" if ok else "[red]MISMATCH")
+    console.print(table)
+    if bad:
+        raise typer.Exit(1)
+
+
+@app.command("export")
+def export(run_dir: Path = typer.Argument(..., help="Training run folder (or a checkpoint folder)."),
+           name: str = typer.Option(..., "--name"), out: Path = typer.Option(..., "--out", "-o"),
+           license: str = typer.Option("MIT", "--license")):
+    """Make a zoo-ready folder: config.json, model.safetensors, README model card, registry snippet."""
+    from iosg_cli.zoo.export import export_run
+
+    folder = export_run(run_dir, name, out, license)
+    console.print(f"wrote {folder} (config.json, model.safetensors, README.md, registry-entry.yaml); publish with "
+                  f"'huggingface-cli upload YOUR-ORG/{name} {folder}'")
