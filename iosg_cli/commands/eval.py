@@ -53,6 +53,8 @@ def eval_command(
     from iosg_cli.policy import POLICIES
 
     POLICIES.get(policy)
+    if model and not similarity:
+        similarity = "tsn"                     # a model without a backend means the TSN
     if similarity:
         from iosg_cli.perception import SEGMENTERS, SIMILARITY
 

@@ -4,17 +4,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from iosg_cli.paths import shipped_dir
+
 GROUPS = ("coordination", "exploration", "confusing", "training")
 TEST_GROUPS = ("coordination", "exploration", "confusing")
 
 
 def shipped_root() -> Path:
     """scenes/ of a source checkout, else the copy installed as ``iosg_cli.shipped_scenes``."""
-    package = Path(__file__).resolve().parents[1]
-    checkout = package.parent / "scenes"
-    if (checkout / "coordination").is_dir() and (package.parent / "pyproject.toml").is_file():
-        return checkout
-    return package / "shipped_scenes"
+    return shipped_dir("scenes", "shipped_scenes", "coordination")
 
 
 def shipped_scene_files(group: str | None = None) -> list[Path]:

@@ -10,6 +10,7 @@ from pathlib import Path
 import yaml
 
 from iosg_cli.errors import IosgError
+from iosg_cli.paths import shipped_dir
 
 KINDS = ("tsn", "dqn", "coordinator", "high-level", "bundle")
 ENTRY_FIELDS = ("name", "kind", "description", "files", "hub", "shipped", "license", "command", "metrics")
@@ -43,11 +44,8 @@ class ZooEntry:
 
 
 def zoo_root() -> Path:
-    package = Path(__file__).resolve().parents[1]
-    checkout = package.parent / "zoo"
-    if (checkout / "registry.yaml").is_file() and (package.parent / "pyproject.toml").is_file():
-        return checkout
-    return package / "shipped_zoo"
+    """zoo/ of a source checkout, else the copy installed as ``iosg_cli.shipped_zoo``."""
+    return shipped_dir("zoo", "shipped_zoo", "registry.yaml")
 
 
 def registry_path() -> Path:
