@@ -8,7 +8,6 @@ Numbers are recorded (JSON + README), not asserted.
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import platform
 import subprocess

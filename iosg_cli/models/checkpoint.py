@@ -17,7 +17,6 @@ def default_model(kind: str) -> str:
 
 def load_checkpoint(path, kind: str, cls):
     """Build ``cls`` from ``path/config.json`` and load ``path/model.safetensors`` strictly."""
-    import torch
     from safetensors import SafetensorError
     from safetensors.torch import load_file
 

@@ -132,7 +132,6 @@ class HeuristicPolicy:
     def _finger_blockage(self, depth, centre, a, width) -> float:
         """How high the heightmap stands where the open fingers land, above the grasp depth."""
         env = self.env
-        ws = env.workspace
         hand = env.config.hand
         tip = max(self._target_top() - env.config.primitives.grasp_depth, env.config.primitives.min_grasp_height)
         worst = 0.0

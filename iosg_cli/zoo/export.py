@@ -9,7 +9,6 @@ from pathlib import Path
 import yaml
 
 from iosg_cli.errors import IosgError
-from iosg_cli.fileio import atomic_write_text
 from iosg_cli.train.checkpoints import last_checkpoint
 from iosg_cli.zoo.resolve import sha256_file
 

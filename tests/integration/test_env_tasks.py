@@ -1,7 +1,6 @@
 """Scene loading, ground truth and task rules in the simulator."""
 
 import numpy as np
-import pytest
 
 from iosg_cli.evaluation.runner import EvalConfig, run_trial
 from iosg_cli.scene.loader import load_scene

@@ -1,6 +1,5 @@
 """The importer turns a text case into the right poses, seen in the heightmap."""
 
-import math
 import subprocess
 import sys
 

@@ -8,7 +8,6 @@ Checkpoints are Hugging Face style folders (config.json + model.safetensors).
 
 from __future__ import annotations
 
-import json
 from dataclasses import fields
 from pathlib import Path
 
