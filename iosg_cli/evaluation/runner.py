@@ -89,9 +89,10 @@ def run_trial(scene_file: str, trial: int, config: EvalConfig) -> TrialResult:
             return result
         policy.reset(TrialContext(scene.name, scene.task, state.limit, rng, 16,
                                   simulator=env if getattr(policy, "privileged", False) else None))
+        after = scene_features(obs.truth, obs.heightmaps.depth)
         while not state.done:
             action = policy.act(obs)
-            before = scene_features(obs.truth, obs.heightmaps.depth)
+            before = after                  # the features of the observation the policy just saw
             if record is not None:
                 write_step(record, state.motions, obs, action, env.config.primitives.push_length)
             step = env.step(action, obs.heightmaps.depth)

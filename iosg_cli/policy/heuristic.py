@@ -118,22 +118,22 @@ class HeuristicPolicy:
 
     def grasp_candidates(self, depth: np.ndarray) -> list[_Candidate]:
         """Grasps across the target's narrow directions, at its centre, narrowest and freest first."""
+        prim = self.env.config.primitives
+        tip = max(self._target_top() - prim.grasp_depth, prim.min_grasp_height)
         cands = []
         for r, theta, width, centre in self._grasp_axes():
             pix = self._pixel(*centre)
             if pix is None:
                 continue
             a = np.array([math.cos(theta), math.sin(theta)])
-            blocked = self._finger_blockage(depth, centre, a, width)
+            blocked = self._finger_blockage(depth, centre, a, tip)
             cands.append(_Candidate(Action(Primitive.GRASP, r, pix[0], pix[1], self.K), -blocked - width))
         cands.sort(key=lambda c: -c.prior)
         return cands
 
-    def _finger_blockage(self, depth, centre, a, width) -> float:
-        """How high the heightmap stands where the open fingers land, above the grasp depth."""
-        env = self.env
-        hand = env.config.hand
-        tip = max(self._target_top() - env.config.primitives.grasp_depth, env.config.primitives.min_grasp_height)
+    def _finger_blockage(self, depth, centre, a, tip: float) -> float:
+        """How high the heightmap stands where the open fingers land, above the fingertips' depth ``tip``."""
+        hand = self.env.config.hand
         worst = 0.0
         for side in (-1.0, 1.0):
             for off in np.linspace(hand.max_opening / 2, hand.max_opening / 2 + hand.finger_thickness, 3):

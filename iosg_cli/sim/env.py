@@ -272,9 +272,8 @@ class TabletopEnv:
 
     def observe(self, with_truth: bool = True) -> Observation:
         """Render the camera, project heightmaps and (in simulation) the ground truth."""
-        rgb, depth, seg = render(self.p, self.camera)
+        rgb, depth, seg, hms = self._render_heightmaps()
         info = self.camera.info()
-        hms = geometry.project_heightmaps(rgb, depth, info, self.workspace)
         truth = None
         if with_truth:
             ids = set(self.objects)
@@ -335,9 +334,13 @@ class TabletopEnv:
         target = self.target
         if target is None:
             return 0
-        rgb, depth, seg = render(self.p, self.camera)
-        hms = geometry.project_heightmaps(rgb, depth, self.camera.info(), self.workspace)
+        _, _, seg, hms = self._render_heightmaps()
         return int((geometry.project_map(seg, hms.source, fill=-1) == target.body).sum())
+
+    def _render_heightmaps(self):
+        """Camera images (rgb, depth, body ids) and their heightmaps."""
+        rgb, depth, seg = render(self.p, self.camera)
+        return rgb, depth, seg, geometry.project_heightmaps(rgb, depth, self.camera.info(), self.workspace)
 
     def world_points(self, body: int) -> np.ndarray:
         """An object's collision points in the world frame."""
