@@ -43,13 +43,29 @@ def root(version: bool = typer.Option(False, "--version", callback=_version, is_
     """iosg command-line tool."""
 
 
+def _click_exception_types() -> tuple[type[BaseException], ...]:
+    """Usage-error classes: typer's vendored click and, when installed, click itself."""
+    types: list[type[BaseException]] = []
+    try:
+        from typer._click.exceptions import ClickException as vendored
+        types.append(vendored)
+    except ImportError:
+        pass
+    try:
+        from click import ClickException
+        types.append(ClickException)
+    except ImportError:
+        pass
+    return tuple(types)
+
+
 def main() -> None:
     """Entry point: user errors become a clear message and exit code 2."""
     from iosg_cli.errors import IosgError
 
     code = 0
     try:
-        returned = app(standalone_mode=False)
+        returned = app(prog_name="iosg", standalone_mode=False)
         if isinstance(returned, int):
             code = returned
     except IosgError as exc:
@@ -61,14 +77,9 @@ def main() -> None:
         code = exc.exit_code
     except typer.Abort:
         code = 130
-    except Exception as exc:  # click usage errors
-        import click
-
-        if isinstance(exc, click.ClickException):
-            exc.show()
-            code = exc.exit_code
-        else:
-            raise
+    except _click_exception_types() as exc:   # usage errors: unknown command, bad or missing option
+        exc.show()
+        code = exc.exit_code if isinstance(exc.exit_code, int) else 2
     finally:
         from iosg_cli.sim.client import mute_native_stdout
 

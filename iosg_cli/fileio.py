@@ -58,3 +58,58 @@ def write_png(path: str | Path, image: np.ndarray) -> Path:
     if not ok:
         raise IOError(f"could not encode PNG for {path}")
     return atomic_write_bytes(path, buf.tobytes())
+
+
+def _same_or_inside(path: Path, other: Path) -> bool:
+    try:
+        path.relative_to(other)
+        return True
+    except ValueError:
+        return False
+
+
+def refuse_input_as_output(out: str | Path, inputs, option: str = "--out") -> None:
+    """Raise a clear error when an output path is one of the inputs (or a folder holding one).
+
+    ``inputs`` are files or folders the command reads; the output may be neither
+    an input itself, nor inside an input folder's files, nor a folder containing an input.
+    """
+    from iosg_cli.errors import IosgError
+
+    target = Path(out).expanduser().resolve()
+    for item in inputs:
+        if item is None:
+            continue
+        source = Path(item).expanduser().resolve()
+        if target == source or (source.is_file() and _same_or_inside(source, target)):
+            raise IosgError(f"the output would replace the input {item}", source=option,
+                            fix=f"choose another path for {option}; inputs are never overwritten")
+
+
+def check_output_file(path: str | Path, option: str = "--out") -> Path:
+    """Check, before any work starts, that a file can be written at ``path``.
+
+    Nothing is left behind (a temporary probe file is removed). Raises a clear error naming the option and the fix.
+    """
+    from iosg_cli.errors import IosgError
+
+    path = Path(path).expanduser()
+    if path.is_dir():
+        raise IosgError(f"{path} is a folder, not a file", source=option, fix="give a file name for the output")
+    parent = path.parent.resolve()
+    probe = parent
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir():
+        raise IosgError(f"{probe} is a file, so {parent} cannot be created", source=option,
+                        fix="choose an output path whose folders can be created")
+    try:   # a real probe: as root, os.access says yes even for /proc
+        fd, tmp = tempfile.mkstemp(dir=probe, prefix=".iosg-write-check.", suffix=".tmp")
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as exc:
+        raise IosgError(f"cannot write in {probe} ({exc.strerror or exc})", source=option,
+                        fix="choose a writable location for the output") from None
+    if path.exists() and not os.access(path, os.W_OK):
+        raise IosgError(f"{path} is not writable", source=option, fix="choose a writable output file")
+    return path

@@ -128,3 +128,42 @@ def test_wheel_carries_the_scenes(tmp_path, root):
     res = subprocess.run([sys.executable, "-c", "from iosg_cli.zoo.resolve import resolve_model; "
                           "print(resolve_model('zoo:tsn-default'))"], capture_output=True, text=True, cwd=tmp_path, env=env)
     assert res.stdout.strip().startswith(str(site)), res.stderr
+
+
+@pytest.mark.parametrize("args, expected", [
+    (["train-dqn-typo"], "No such command 'train-dqn-typo'"),
+    (["scenes", "no-such-subcommand"], "No such command 'no-such-subcommand'"),
+    (["eval", "--trials", "0"], "Invalid value for '--trials'"),
+    (["eval", "--trials", "many"], "Invalid value for '--trials'"),
+    (["eval", "--no-such-option"], "No such option: --no-such-option"),
+    (["scenes", "render"], "Missing argument"),
+    (["scenes", "import-gti", "case.txt"], "Missing option '--mesh-dir'"),
+    (["zoo", "export", "run"], "Missing option"),
+])
+def test_usage_errors_print_one_message_and_exit_2(args, expected):
+    res = iosg(*args)
+    output = res.stdout + res.stderr
+    assert res.returncode == 2, output
+    assert expected in output, output
+    assert "Traceback" not in output and "typer._click" not in output, output
+    assert "Try 'iosg" in output             # points at the help
+
+
+def test_the_installed_console_script_reports_usage_errors_too():
+    script = os.path.join(os.path.dirname(sys.executable), "iosg")
+    if not os.path.exists(script):
+        pytest.skip("the console script is installed beside the interpreter only in a virtual environment")
+    res = subprocess.run([script, "eval", "--trials", "0"], capture_output=True, text=True)
+    assert res.returncode == 2 and "Traceback" not in res.stderr and "--trials" in res.stderr
+
+
+def test_ci_runs_the_readme_test_command_in_a_fresh_venv(root):
+    readme = (root / "README.md").read_text()
+    ci = (root / ".ci" / "run").read_text()
+    command = 'pip install torch==2.13.0 -e ".[test]" && python -m pytest -n 2'
+    assert command in readme
+    lines = [line.strip() for line in ci.splitlines() if line.strip() and not line.lstrip().startswith("#")]
+    assert lines[-1] == command
+    assert any("-m venv" in line for line in lines) and any("bin/activate" in line for line in lines)
+    venv_line = next(i for i, line in enumerate(lines) if "-m venv" in line)
+    assert venv_line < len(lines) - 1       # the venv is made before the test command runs
