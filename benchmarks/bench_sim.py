@@ -1,8 +1,11 @@
-"""Simulator speed: seconds per PUSH and GRASP, milliseconds per observation, eval trials per minute.
+"""Simulator speed in clutter: seconds per PUSH and GRASP, milliseconds per observation, eval trials per minute.
 
     python benchmarks/bench_sim.py [--out benchmarks/results/sim.json]
 
-Numbers are recorded (JSON + README), not asserted.
+The primitives and observations are timed on the shipped coordination scenes
+(the target among its neighbours), with the actions the heuristic would try
+first: its best grasp of the target and its best push. Numbers are recorded
+(JSON + README), not asserted.
 """
 
 from __future__ import annotations
@@ -19,35 +22,44 @@ from pathlib import Path
 import numpy as np
 
 from iosg_cli.fileio import atomic_write_json
-from iosg_cli.geometry import make_action, world_to_pixel
-from iosg_cli.scene.schema import ObjectSpec, Scene
+from iosg_cli.policy import TrialContext, make_policy
+from iosg_cli.scene.loader import load_scene
+from iosg_cli.scene.shipped import resolve_shipped
 from iosg_cli.sim.env import TabletopEnv
-from iosg_cli.sim.shapes import SHAPES
+
+
+def _loaded(env: TabletopEnv, scene, rng):
+    """The scene settled, an observation (timed) and the heuristic looking at it (for its candidate actions)."""
+    env.load(scene, rng)
+    t0 = time.perf_counter()
+    obs = env.observe()
+    seconds = time.perf_counter() - t0
+    policy = make_policy("heuristic")
+    policy.reset(TrialContext(scene.name, scene.task, 5, rng, 16, simulator=env))
+    return obs, seconds, policy
 
 
 def primitive_times(repeats: int) -> dict:
-    push_t, grasp_t, obs_t = [], [], []
+    """PUSH, GRASP and observation times in clutter: the shipped coordination scenes, in turn."""
+    push_t, grasp_t, obs_t, objects = [], [], [], []
     rng = np.random.default_rng(0)
+    files = resolve_shipped("coordination")
     for k in range(repeats):
-        shape = SHAPES[k % len(SHAPES)]
-        scene = Scene(name="bench", objects=[ObjectSpec(name="t", shape=shape, color=(1, 0, 0),
-                                                        position=(0.5, 0.0, 0.05), target=True)])
+        scene = load_scene(files[k % len(files)])
         with TabletopEnv() as env:
-            env.load(scene, rng)
+            obs, seconds, policy = _loaded(env, scene, rng)
+            obs_t.append(seconds)
+            objects.append(len(env.objects))
+            action = policy.grasp_candidates(obs.heightmaps.depth)[0].action
             t0 = time.perf_counter()
-            obs = env.observe()
-            obs_t.append(time.perf_counter() - t0)
-            i, j = world_to_pixel(0.5, 0.0, env.workspace)
-            t0 = time.perf_counter()
-            env.step(make_action("grasp", 4 if shape in ("cuboid", "arch", "half_cylinder", "triangle") else 0, i, j),
-                     obs.heightmaps.depth)
+            env.step(action, obs.heightmaps.depth)
             grasp_t.append(time.perf_counter() - t0)
         with TabletopEnv() as env:
-            env.load(scene, rng)
-            obs = env.observe()
-            i, j = world_to_pixel(0.44, 0.0, env.workspace)
+            obs, seconds, policy = _loaded(env, scene, rng)
+            obs_t.append(seconds)
+            action = policy.push_candidates(obs)[0].action
             t0 = time.perf_counter()
-            env.step(make_action("push", 0, i, j), obs.heightmaps.depth)
+            env.step(action, obs.heightmaps.depth)
             push_t.append(time.perf_counter() - t0)
             t0 = time.perf_counter()
             env.observe()
@@ -55,7 +67,8 @@ def primitive_times(repeats: int) -> dict:
     return {"push_s": float(np.mean(push_t)), "push_s_max": float(np.max(push_t)),
             "grasp_s": float(np.mean(grasp_t)), "grasp_s_max": float(np.max(grasp_t)),
             "observation_ms": 1000 * float(np.mean(obs_t)), "observation_ms_max": 1000 * float(np.max(obs_t)),
-            "repeats": repeats}
+            "repeats": repeats, "setting": f"shipped coordination scenes, {min(objects)}-{max(objects)} objects",
+            "scenes": [f.stem for f in files]}
 
 
 def eval_rate(workers: int, trials: int, policy: str) -> dict:
@@ -76,7 +89,8 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=12)
     ap.add_argument("--trials", type=int, default=2)
     args = ap.parse_args()
-    report = {"machine": {"cpus": os.cpu_count(), "python": platform.python_version(), "platform": platform.platform()}}
+    report = {"machine": {"cpus": os.cpu_count(), "python": platform.python_version(), "platform": platform.platform(),
+                          "load_average_at_start": [round(x, 2) for x in os.getloadavg()]}}   # other work on the machine
     # one core for the primitive timings
     report["primitives"] = primitive_times(args.repeats)
     report["eval"] = [eval_rate(w, args.trials, p) for p in ("random", "heuristic") for w in (1, 2)]

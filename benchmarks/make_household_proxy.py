@@ -1,10 +1,18 @@
-"""Build a small folder of textured household-like objects from pybullet_data, in the YCB layout.
+"""Build the household proxy: 9 textured pybullet_data objects in the YCB folder layout.
 
     python benchmarks/make_household_proxy.py OUT_DIR
+    iosg gen-data --out DATA --objects OUT_DIR --only-objects --objects-split household-proxy
 
 One sub-folder per object holding a .urdf (as the public pybullet object
-collections are laid out), for `iosg gen-data --objects OUT_DIR`. These are
-objects the TSN never trains on: a stand-in where no YCB copy is available.
+collections are laid out), for `iosg gen-data --objects OUT_DIR`.
+
+This is a small proxy / development set, not held-out household objects: the
+objects were picked after earlier results had been seen, only 8 of them render
+(9 listed), and some share meshes or textures with the catalogue (the soccer
+ball's texture is colors16.png, an image texture of the training blocks; the
+textured cube is a cube, as are training blocks; the mug is the mug of the
+novel split). Its accuracy says little about real household objects; use a
+real held-out set (e.g. YCB) for that.
 """
 
 from __future__ import annotations

@@ -15,16 +15,34 @@ def _load(name: str):
     return json.loads(path.read_text()) if path.exists() else None
 
 
+def _split_label(r: dict, long: bool = False) -> str:
+    if r["split"] in ("household", "household-proxy"):
+        return (f"`{r['split']}` (pybullet_data objects picked after earlier results, some sharing meshes or "
+                f"textures with the catalogue: a development proxy, not held-out household objects)" if long
+                else f"`{r['split']}` (development proxy)")
+    return f"`{r['split']}`"
+
+
+def _accuracy(r: dict) -> str:
+    """Accuracy with its 95 % interval from a bootstrap over target objects (older results had none)."""
+    if "ci95_low" in r:
+        return f"{100 * r['accuracy']:.1f} % (95 % interval {100 * r['ci95_low']:.1f}-{100 * r['ci95_high']:.1f})"
+    return f"{100 * r['accuracy']:.1f} % (earlier evaluation, no interval)"
+
+
 def table() -> str:
     rows = ["| what | measured | bar | machine |", "| --- | --- | --- | --- |"]
     sim = _load("sim.json")
     if sim:
         m = f"{sim['machine']['cpus']} CPU cores"
         p = sim["primitives"]
-        rows.append(f"| PUSH, wall time | {p['push_s']:.3f} s mean, {p['push_s_max']:.3f} s max | <= 0.5 s | {m} |")
-        rows.append(f"| GRASP, wall time | {p['grasp_s']:.3f} s mean, {p['grasp_s_max']:.3f} s max | <= 0.5 s | {m} |")
-        rows.append(f"| observation (render 480x360 + heightmaps + ground truth) | {p['observation_ms']:.0f} ms mean, "
-                    f"{p['observation_ms_max']:.0f} ms max | <= 100 ms | {m} |")
+        where = f" in clutter ({p['setting']})" if p.get("setting") else " (one object)"
+        rows.append(f"| PUSH{where}, wall time | {p['push_s']:.3f} s mean, {p['push_s_max']:.3f} s max | <= 0.5 s "
+                    f"| {m} |")
+        rows.append(f"| GRASP{where}, wall time | {p['grasp_s']:.3f} s mean, {p['grasp_s_max']:.3f} s max | <= 0.5 s "
+                    f"| {m} |")
+        rows.append(f"| observation{where} (render 480x360 + heightmaps + ground truth) | "
+                    f"{p['observation_ms']:.0f} ms mean, {p['observation_ms_max']:.0f} ms max | <= 100 ms | {m} |")
         for e in sim["eval"]:
             rows.append(f"| `iosg eval coordination --policy {e['policy']}` with {e['workers']} worker(s) | "
                         f"{e['trials_per_minute']:.1f} trials / min ({e['trials']} trials) | - | {m} |")
@@ -51,11 +69,10 @@ def table() -> str:
                         f"{r['ms_per_image']:.0f} ms per image | - | 2 CPU cores |")
     tsn = _load("tsn_eval.json")
     if tsn:
-        bars = {"test": ">= 96 %", "novel": ">= 90 %", "household": ">= 85 % (on a held-out household set)"}
+        bars = {"test": ">= 96 %", "novel": ">= 90 %"}
         for r in tsn["results"]:
-            rows.append(f"| TSN {tsn['ways']}-way 1-shot, split `{r['split']}` ({r['objects']} objects, "
-                        f"{r['episodes']} episodes) | {100 * r['accuracy']:.1f} % ± {100 * r['ci95']:.1f} | "
-                        f"{bars.get(r['split'], '-')} | 2 CPU cores |")
+            rows.append(f"| TSN {tsn['ways']}-way 1-shot, split {_split_label(r, long=True)} ({r['objects']} objects, "
+                        f"{r['episodes']} episodes) | {_accuracy(r)} | {bars.get(r['split'], '-')} | 2 CPU cores |")
     speed = _load("tsn_speed.json")
     if speed:
         w, c = speed["with_reference"], speed["reference_cached"]
@@ -67,8 +84,7 @@ def table() -> str:
     if abl:
         for r in abl["results"]:
             rows.append(f"| ablation ({abl.get('steps_per_variant', '?')} steps per variant): input `{r['input']}`, "
-                        f"loss `{r['loss']}`, split `{r['split']}` | "
-                        f"{100 * r['accuracy']:.1f} % ± {100 * r['ci95']:.1f} | - | 2 CPU cores |")
+                        f"loss `{r['loss']}`, split {_split_label(r)} | {_accuracy(r)} | - | 2 CPU cores |")
     return "\n".join(rows)
 
 

@@ -12,8 +12,15 @@ models:
     shipped: tsn-default
     license: MIT
     command: iosg gen-data --out DATA --workers 2 --seed 0 && iosg train-tsn --data DATA --run RUN --steps 4000 --seed 0
+    # 5-way 1-shot, 1000 episodes, seed 0 (iosg eval-tsn --split test --split novel --split household-proxy);
+    # intervals: 95 % percentile bootstrap over target objects. household_proxy: 8 pybullet_data objects picked
+    # after earlier results, some sharing meshes / textures with the catalogue: a development proxy, not
+    # held-out household objects (see the model card).
     metrics:
-      tsn_5way_test: 0.985
-      tsn_5way_novel: 0.977
-      tsn_5way_household_proxy: 0.872
+      tsn_5way_test: 0.981
+      tsn_5way_test_ci95: [0.971, 0.990]
+      tsn_5way_novel: 0.982
+      tsn_5way_novel_ci95: [0.969, 0.992]
+      tsn_5way_household_proxy: 0.902
+      tsn_5way_household_proxy_ci95: [0.803, 0.986]
       score_15_segments_ms: 11.1

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import signal
 from pathlib import Path
 from typing import List, Optional
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
-from iosg_cli.commands.ui import console, fmt_num, fmt_rate, progress_bar
+from iosg_cli.commands.ui import console, err_console, fmt_num, fmt_rate, progress_bar
 from iosg_cli.errors import IosgError
 
 
@@ -48,8 +50,9 @@ def eval_command(
     model: Optional[str] = typer.Option(None, "--model", help="Checkpoint for --similarity tsn: a folder or zoo:NAME."),
 ):
     """Run a policy on scenes, N trials each, with the paper's protocol; print a table and write JSON."""
-    from iosg_cli.evaluation.runner import EvalConfig, run_evaluation, summarise
-    from iosg_cli.fileio import atomic_write_json
+    from iosg_cli.evaluation.report import write_report
+    from iosg_cli.evaluation.runner import EvalConfig, EvaluationInterrupted, run_evaluation, summarise
+    from iosg_cli.fileio import check_output_file, refuse_input_as_output
     from iosg_cli.policy import POLICIES
 
     POLICIES.get(policy)
@@ -66,31 +69,70 @@ def eval_command(
 
         load_checkpoint(model, "tsn", TSN)     # resolve (and pull) once, before the workers start
     files = expand_scenes(scenes)
+    refuse_input_as_output(out, files, "--out")        # every check before the first trial
+    check_output_file(out, "--out")
+    if record is not None:
+        if record.exists() and not record.is_dir():
+            raise IosgError(f"{record} is a file, not a folder", source="--record",
+                            fix="give a folder for the step pictures")
+        check_output_file(record / "step_00.png", "--record")
     config = EvalConfig(policy=policy, trials=trials, seed=seed, workers=workers,
                         record_dir=str(record) if record else None, max_motions=max_motions,
                         similarity=similarity, segmenter=segmenter, model=model)
-    with progress_bar() as bar:
-        task = bar.add_task(f"{policy} on {len(files)} scene(s)", total=len(files) * trials)
-        results = run_evaluation(files, config, progress=lambda r: bar.advance(task))
+    try:
+        with progress_bar() as bar:
+            task = bar.add_task(f"{policy} on {len(files)} scene(s)", total=len(files) * trials)
+            results = run_evaluation(files, config, progress=lambda r: bar.advance(task))
+    except (KeyboardInterrupt, EvaluationInterrupted) as exc:
+        name = "SIGINT" if isinstance(exc, KeyboardInterrupt) else signal.Signals(exc.signum).name
+        err_console.print(f"[red]interrupted[/] by {name}: the workers were stopped and no results were written",
+                          highlight=False)
+        raise typer.Exit(130 if isinstance(exc, KeyboardInterrupt) else 128 + exc.signum)
     report = summarise(results, config)
-    atomic_write_json(out, report)
     console.print(results_table(report))
+    for line in invalid_lines(report):
+        console.print(line, highlight=False, soft_wrap=True)
+    write_report(report, out)                          # on failure: a clear error, the results kept elsewhere
     console.print(f"wrote {out}" + (f", step pictures under {record}" if record else ""))
 
 
-def results_table(report: dict) -> Table:
-    table = Table(title=f"policy: {report['policy']}  (seed {report['seed']}, {report['trials_per_case']} trials per case)")
-    for col, justify in (("scene", "left"), ("task", "left"), ("trials", "right"), ("invalid", "right"),
-                         ("success", "right"), ("mean motions", "right")):
-        table.add_column(col, justify=justify)
+def invalid_lines(report: dict) -> list[str]:
+    """One line per case with invalid trials: how many, and why (identical reasons grouped)."""
+    lines = []
     for case in report["cases"]:
-        table.add_row(case["scene"], case["task"], str(case["trials"]), str(case["invalid_trials"]),
-                      fmt_rate(case["success_rate"]), fmt_num(case["mean_motions"]))
+        if not case["invalid_trials"]:
+            continue
+        reasons: dict[str, list[int]] = {}
+        for item in case.get("invalid", []):
+            reasons.setdefault(item["reason"], []).append(item["trial"])
+        why = "; ".join(f"trial{'s' if len(ts) > 1 else ''} {', '.join(map(str, ts))}: {reason}"
+                        for reason, ts in reasons.items())
+        lines.append(f"[yellow]{escape(case['scene'])}: {case['invalid_trials']} of {case['trials']} trials "
+                     f"invalid[/] (not counted) - {escape(why)}")
+    return lines
+
+
+def results_table(report: dict) -> Table:
+    """Per case, per task and overall; a privileged policy's simulated tries per decision when it reports them."""
+    table = Table(title=f"policy: {report['policy']}  (seed {report['seed']}, {report['trials_per_case']} trials per case)")
+    tries = "lookahead_tries_per_decision" in report["overall"]
+    columns = [("scene", "left"), ("task", "left"), ("trials", "right"), ("invalid", "right"),
+               ("success", "right"), ("mean motions", "right")] + ([("sim tries / decision", "right")] if tries else [])
+    for col, justify in columns:
+        table.add_column(col, justify=justify)
+
+    def row(label: str, task: str, stats: dict, bold: bool = False) -> None:
+        rate = fmt_rate(stats["success_rate"])
+        cells = [label, task, str(stats["trials"]), str(stats["invalid_trials"]), f"[bold]{rate}" if bold else rate,
+                 fmt_num(stats["mean_motions"])]
+        if tries:
+            cells.append(fmt_num(stats.get("lookahead_tries_per_decision")))
+        table.add_row(*cells)
+
+    for case in report["cases"]:
+        row(escape(case["scene"]), case["task"], case)
     table.add_section()
     for task, stats in report["by_task"].items():
-        table.add_row(f"[italic]all {task}", task, str(stats["trials"]), str(stats["invalid_trials"]),
-                      fmt_rate(stats["success_rate"]), fmt_num(stats["mean_motions"]))
-    o = report["overall"]
-    table.add_row("[bold]overall", "", str(o["trials"]), str(o["invalid_trials"]), f"[bold]{fmt_rate(o['success_rate'])}",
-                  fmt_num(o["mean_motions"]))
+        row(f"[italic]all {task}", task, stats)
+    row("[bold]overall", "", report["overall"], bold=True)
     return table

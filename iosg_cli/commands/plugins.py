@@ -5,6 +5,7 @@ from __future__ import annotations
 import warnings
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
 from iosg_cli.commands.ui import console
@@ -15,21 +16,23 @@ app = typer.Typer(help="List the segmentation and similarity backends (built-ins
 
 @app.command("list")
 def list_plugins():
-    """Every backend: its kind, name, where it came from and whether it loaded."""
+    """Every backend: its kind, name, where it came from, whether it loaded and how to select it."""
     from iosg_cli.perception.registry import plugin_report
 
     with warnings.catch_warnings(record=True):
         warnings.simplefilter("always")
         records = plugin_report(force=True)
     table = Table(title="backends (entry-point groups iosg.segmenters, iosg.similarity)")
-    for col in ("kind", "name", "from", "entry point", "status"):
-        table.add_column(col)
+    for col in ("kind", "name", "from", "status", "select with"):
+        table.add_column(col, overflow="fold")           # narrow terminals wrap, never cut a name
+    styles = {"loaded": "[green]loaded", "failed": "[red]failed (see below)", "skipped": "[yellow]skipped: name taken"}
     for r in records:
         origin = "built-in" if r.distribution == "iosg" else f"plugin {r.distribution}"
-        status = "[green]loaded" if r.loaded else "[red]failed (see below)"
-        table.add_row(r.kind, r.name, origin, r.value, status)
+        table.add_row(r.kind, r.name, origin, styles.get(r.status, r.status), r.selected_as)
     console.print(table)
     for r in records:
-        if not r.loaded:
-            console.print(f"[red]failed[/] {r.kind} {r.name} ({r.value}, from {r.distribution}): {r.error}",
-                          soft_wrap=True, highlight=False)
+        if r.status in ("failed", "skipped"):
+            console.print(f"[red]{r.status}[/] {r.kind} {r.name} ({r.value}, from {r.distribution}): "
+                          f"{escape(r.error)}", soft_wrap=True, highlight=False)
+    console.print("Built-ins keep their names; any entry can also be selected as DISTRIBUTION:NAME "
+                  "(e.g. --similarity iosg:tsn).", highlight=False)

@@ -15,11 +15,13 @@ app = typer.Typer(help="Validate, render, list, generate and import scene files.
 
 
 @app.command("validate")
-def validate(paths: List[str] = typer.Argument(..., help="Scene files, folders or globs.")):
+def validate(paths: List[str] = typer.Argument(..., help="Scene files, folders, globs or shipped groups "
+                                                         "(coordination, exploration, confusing, training, all).")):
     """Check scene files against the schema; errors name the file, the field and the fix."""
-    from iosg_cli.scene.loader import find_scene_files, load_scene
+    from iosg_cli.scene.loader import load_scene
+    from iosg_cli.scene.shipped import scene_files
 
-    files = find_scene_files(paths)
+    files = scene_files(paths)
     failed = 0
     for f in files:
         try:
@@ -46,11 +48,13 @@ def render(scene: str = typer.Argument(..., help="A scene file or shipped scene 
 
     from iosg_cli.commands.eval import expand_scenes
     from iosg_cli.evaluation.record import panel
-    from iosg_cli.fileio import write_png
+    from iosg_cli.fileio import check_output_file, refuse_input_as_output, write_png
     from iosg_cli.scene.loader import load_scene
     from iosg_cli.sim.env import TabletopEnv
 
     path = expand_scenes([scene])[0]
+    refuse_input_as_output(out, [path], "--out")
+    check_output_file(out, "--out")
     sc = load_scene(path)
     with TabletopEnv() as env:
         report = env.load(sc, np.random.default_rng(seed))
@@ -86,44 +90,101 @@ def list_scenes(group: Optional[str] = typer.Argument(None, help="coordination, 
     console.print(table)
 
 
-@app.command("import-gti")
-def import_gti(case: Path = typer.Argument(..., help="A GTI / VPG test case (.txt)."),
-               mesh_dir: Path = typer.Option(..., "--mesh-dir", help="Folder with the case's mesh files."),
-               out: Path = typer.Option(..., "--out", "-o", help="Scene YAML to write."),
-               task: str = typer.Option("coordination", "--task", help="coordination, exploration or search-and-grasp."),
-               target: Optional[str] = typer.Option(None, "--target", help="Target line number or colour, when the "
-                                                                            "case has several coloured objects."),
-               mesh_scale: float = typer.Option(1.0, "--mesh-scale", help="Extra scale for the meshes."),
-               settle: bool = typer.Option(True, "--settle/--no-settle", help="Settle in pybullet and report moves.")):
-    """Convert a test case of the prior work's text format into a scene YAML."""
-    import numpy as np
+IMPORT_HELP = """Convert test cases of the prior work's text format (GTI or VPG) into scene YAML files.
 
-    from iosg_cli.fileio import atomic_write_text
-    from iosg_cli.scene.gti_import import gti_scene
+Each case's poses orient that simulator's shape frame, whose axes are a signed
+permutation P of the mesh file's axes: world = R * P * v + t. P is recovered per
+mesh file, jointly over all the cases of the call, as the rotation under which
+every object rests on the table or on another object without interpenetrating;
+the report gives the chosen rotation of each mesh and what is still inconsistent.
+ROTATION (for --mesh-frame) is a signed axis permutation giving the shape frame's
+x,y,z in the file's axes, e.g. 'x,-z,y' (v' = (v_x, -v_z, v_y)), or 'identity'.
+With one case, --out is the scene file; with several cases (or a folder of .txt
+cases), --out is a folder that receives one CASE-NAME.yaml per case.
+"""
+
+
+@app.command("import-gti", help=IMPORT_HELP)
+def import_gti(cases: List[Path] = typer.Argument(..., help="GTI / VPG test cases (.txt), or folders of them."),
+               mesh_dir: Path = typer.Option(..., "--mesh-dir", help="Folder with the cases' mesh files."),
+               out: Path = typer.Option(..., "--out", "-o", help="Scene YAML to write (a folder for several cases)."),
+               task: str = typer.Option("coordination", "--task", help="coordination, exploration or search-and-grasp."),
+               target: Optional[str] = typer.Option(None, "--target", help="Target line number (or colour in GTI "
+                                                                            "cases) when no single object is coloured; "
+                                                                            "VPG cases need the line number."),
+               mesh_scale: float = typer.Option(1.0, "--mesh-scale", help="Extra scale for the meshes."),
+               mesh_frame: List[str] = typer.Option([], "--mesh-frame", metavar="MESH=ROTATION",
+                                                    help="Use this rotation for a mesh file instead of recovering "
+                                                         "it (repeatable), e.g. 3.obj=x,-z,y or 3.obj=identity."),
+               as_is: bool = typer.Option(False, "--mesh-frame-as-is", help="Keep every mesh file's own axes "
+                                                                            "(P = identity) unless --mesh-frame "
+                                                                            "names it."),
+               settle: bool = typer.Option(True, "--settle/--no-settle", help="Settle in pybullet and report moves.")):
+    from iosg_cli.fileio import atomic_write_text, check_output_file, refuse_input_as_output
+    from iosg_cli.scene.gti_import import (ImportOptions, find_case_files, import_gti_cases, mesh_files,
+                                           output_paths, parse_gti_case)
     from iosg_cli.scene.loader import dump_scene, load_scene
 
-    scene = gti_scene(case, mesh_dir, task=task, target=target, out_dir=out.parent, mesh_scale=mesh_scale)
-    atomic_write_text(out, dump_scene(scene))
-    loaded = load_scene(out)
-    console.print(f"wrote {out} ({len(loaded.objects)} objects, target {loaded.target().name}, task {task})")
-    if settle:
-        from iosg_cli.sim.env import TabletopEnv
-        from iosg_cli.scene.schema import JitterSpec
+    files = find_case_files(cases)
+    parsed = [parse_gti_case(f) for f in files]
+    outputs = output_paths(files, out)
+    inputs = files + mesh_files(parsed, mesh_dir)
+    for path in outputs:
+        refuse_input_as_output(path, inputs, "--out")
+        check_output_file(path, "--out")
+    options = ImportOptions(task=task, target=target, mesh_scale=mesh_scale, mesh_frames=tuple(mesh_frame),
+                            as_is=as_is)
+    with console.status(f"choosing mesh frames over {len(files)} case(s)"):
+        result = import_gti_cases(parsed, mesh_dir, options, [o.parent for o in outputs])
+    console.print(frames_table(result.frames))
+    if result.frames.inconsistencies:
+        table = Table(title="still inconsistent with these mesh frames")
+        for col in ("case", "problem"):
+            table.add_column(col)
+        for item in result.frames.inconsistencies:
+            table.add_row(Path(item.case).name, item.describe())
+        console.print(table)
+    else:
+        console.print("consistent: every object rests on the table or another object, no interpenetration")
+    for scene, path in zip(result.scenes, outputs):
+        atomic_write_text(path, dump_scene(scene))
+        loaded = load_scene(path)
+        console.print(f"wrote {path} ({len(loaded.objects)} objects, target {loaded.target().name}, task {task})")
+        if settle:
+            _settle_report(loaded)
 
-        loaded.jitter = JitterSpec(0.0, 0.0)
-        with TabletopEnv() as env:
-            report = env.load(loaded, np.random.default_rng(0))
-        if report.moved:
-            table = Table(title="objects that moved more than 1 cm while settling")
-            table.add_column("object")
-            table.add_column("moved", justify="right")
-            for name, dist in report.moved:
-                table.add_row(name, f"{100 * dist:.1f} cm")
-            console.print(table)
-        else:
-            console.print("settled: no object moved more than 1 cm")
-        for anomaly in report.anomalies:
-            err_console.print(f"[yellow]warning[/] {anomaly.object}: {anomaly.kind} {anomaly.detail}")
+
+def frames_table(frames) -> Table:
+    """The chosen rotation (file axes -> shape frame) of each mesh file."""
+    table = Table(title="mesh frames (file axes -> shape frame)")
+    for col in ("mesh", "rotation", "objects", "how", "also fits"):
+        table.add_column(col)
+    for choice in sorted(frames.choices.values(), key=lambda c: c.label):
+        table.add_row(choice.label, choice.rotation.name, str(choice.objects), choice.how,
+                      " ".join(a.name for a in choice.alternatives) or "-")
+    return table
+
+
+def _settle_report(loaded) -> None:
+    import numpy as np
+
+    from iosg_cli.scene.schema import JitterSpec
+    from iosg_cli.sim.env import TabletopEnv
+
+    loaded.jitter = JitterSpec(0.0, 0.0)
+    with TabletopEnv() as env:
+        report = env.load(loaded, np.random.default_rng(0))
+    if report.moved:
+        table = Table(title=f"{loaded.name}: objects that moved more than 1 cm while settling")
+        table.add_column("object")
+        table.add_column("moved", justify="right")
+        for name, dist in report.moved:
+            table.add_row(name, f"{100 * dist:.1f} cm")
+        console.print(table)
+    else:
+        console.print(f"{loaded.name} settled: no object moved more than 1 cm")
+    for anomaly in report.anomalies:
+        err_console.print(f"[yellow]warning[/] {anomaly.object}: {anomaly.kind} {anomaly.detail}")
 
 
 @app.command("generate")
@@ -151,9 +212,12 @@ def export_gti(scene: str = typer.Argument(..., help="A scene file or shipped sc
                mesh_dir: Path = typer.Option(..., "--mesh-dir", help="Folder for the block meshes it uses.")):
     """Write a scene of project blocks in the GTI / VPG test-case format (with its meshes)."""
     from iosg_cli.commands.eval import expand_scenes
+    from iosg_cli.fileio import check_output_file, refuse_input_as_output
     from iosg_cli.scene.gti_export import export_gti_case
     from iosg_cli.scene.loader import load_scene
 
     path = expand_scenes([scene])[0]
+    refuse_input_as_output(out, [path], "--out")
+    check_output_file(out, "--out")
     export_gti_case(load_scene(path), out, mesh_dir)
     console.print(f"wrote {out} (meshes in {mesh_dir})")

@@ -8,7 +8,7 @@ from typing import List
 import typer
 from rich.table import Table
 
-from iosg_cli.commands.ui import console, progress_bar
+from iosg_cli.commands.ui import console, err_console, progress_bar
 
 
 def train_tsn_command(
@@ -52,6 +52,32 @@ def train_tsn_command(
     training_curve(result["history"], run / "training_curve.png")
 
 
+def _eval_inputs(data: Path, models: list) -> list[Path]:
+    """Every file eval-tsn reads: the dataset's index and object files, and the model folders' files."""
+    from iosg_cli.data.dataset import load_index
+
+    inputs = [data, data / "index.json"]
+    try:
+        inputs += [data / e["file"] for e in load_index(data).get("objects", []) if e.get("file")]
+    except Exception:          # an unreadable index is reported by the evaluation itself
+        pass
+    for name in models:
+        if str(name).startswith("zoo:"):
+            from iosg_cli.zoo.resolve import resolve_model
+
+            folder = resolve_model(name)
+        else:
+            folder = Path(name)
+        inputs.append(folder)
+        if folder.is_dir():
+            inputs += [p for p in folder.rglob("*") if p.is_file()]
+    return inputs
+
+
+def _interval(r: dict) -> str:
+    return f"{100 * r['ci95_low']:.1f}-{100 * r['ci95_high']:.1f}"
+
+
 def eval_tsn_command(
     data: Path = typer.Option(..., "--data", help="Dataset folder from 'iosg gen-data'."),
     models: List[str] = typer.Option([], "--model", help="Checkpoint folder(s), run folder(s) or zoo:NAME; repeat "
@@ -62,29 +88,41 @@ def eval_tsn_command(
     seed: int = typer.Option(0, "--seed"),
     out: Path = typer.Option(Path("tsn_eval.json"), "--out", "-o"),
 ):
-    """N-way 1-shot accuracy of one or more TSNs on dataset splits; table + JSON."""
+    """N-way 1-shot accuracy of one or more TSNs on dataset splits, with a 95 % interval from a bootstrap over
+    target objects; candidates in random order, ties split; table + JSON."""
     from iosg_cli.data.dataset import load_split
-    from iosg_cli.fileio import atomic_write_json
+    from iosg_cli.fileio import atomic_write_json, check_output_file, refuse_input_as_output
     from iosg_cli.models.tsn import load_tsn
+    from iosg_cli.train.nway import CI_METHOD
     from iosg_cli.train.tsn import n_way_accuracy
 
+    refuse_input_as_output(out, _eval_inputs(data, models), "--out")
+    check_output_file(out, "--out")
     rows = []
     loaded = {s: load_split(data, s) for s in splits}
     for name in models or [None]:
+        label = str(name or "zoo:tsn-default")
         model = load_tsn(name)
         c = model.config
         for split, objs in loaded.items():
-            res = n_way_accuracy(model, objs, ways, episodes, seed)
-            rows.append({"model": str(name or "default"), "input": c.input_mode, "loss": c.loss, "arch": c.arch,
+            res = n_way_accuracy(model, objs, ways, episodes, seed, source=f"{label} on split {split!r}")
+            rows.append({"model": label, "input": c.input_mode, "loss": c.loss, "arch": c.arch,
                          "width": c.width, "split": split, **res})
-    table = Table(title=f"{ways}-way 1-shot accuracy ({episodes} episodes per split)")
-    for col in ("model", "input", "loss", "split", "objects", "accuracy"):
+    table = Table(title=f"{ways}-way 1-shot accuracy ({episodes} episodes per split; 95 % interval: "
+                        f"bootstrap over target objects)")
+    for col in ("model", "input", "loss", "split", "objects", "accuracy", "95 % interval", "ties"):
         table.add_column(col)
     for r in rows:
         table.add_row(r["model"], r["input"], r["loss"], r["split"], str(r["objects"]),
-                      f"{100 * r['accuracy']:.1f} % ± {100 * r['ci95']:.1f}")
+                      f"{100 * r['accuracy']:.1f} %", _interval(r), str(r["ties"]))
     console.print(table)
-    atomic_write_json(out, {"ways": ways, "episodes": episodes, "seed": seed, "results": rows})
+    for r in rows:
+        if r["ties"] > r["episodes"] // 2:
+            err_console.print(f"[yellow]warning:[/yellow] {r['model']} on {r['split']}: the target tied for the top "
+                          f"score in {r['ties']} of {r['episodes']} episodes (the model scores candidates alike); "
+                          f"ties count 1/k")
+    atomic_write_json(out, {"ways": ways, "episodes": episodes, "seed": seed, "ci_method": CI_METHOD,
+                            "results": rows})
     console.print(f"wrote {out}")
 
 

@@ -108,11 +108,17 @@ def verify():
 
 @app.command("export")
 def export(run_dir: Path = typer.Argument(..., help="Training run folder (or a checkpoint folder)."),
-           name: str = typer.Option(..., "--name"), out: Path = typer.Option(..., "--out", "-o"),
-           license: str = typer.Option("MIT", "--license")):
-    """Make a zoo-ready folder: config.json, model.safetensors, README model card, registry snippet."""
+           name: str = typer.Option(..., "--name"),
+           out: Path = typer.Option(..., "--out", "-o", help="New (or empty) folder to write."),
+           license: str = typer.Option("MIT", "--license"),
+           force: bool = typer.Option(False, "--force", help="Replace a previous export at --out (a folder holding "
+                                                             "only the four export files); nothing else is deleted.")):
+    """Make a zoo-ready folder: config.json, model.safetensors, README model card, registry snippet.
+
+    An existing --out must be empty, or a previous export with --force; a folder that is or holds the run is refused.
+    """
     from iosg_cli.zoo.export import export_run
 
-    folder = export_run(run_dir, name, out, license)
+    folder = export_run(run_dir, name, out, license, force=force)
     console.print(f"wrote {folder} (config.json, model.safetensors, README.md, registry-entry.yaml); publish with "
                   f"'huggingface-cli upload YOUR-ORG/{name} {folder}'")

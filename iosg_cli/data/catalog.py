@@ -4,9 +4,10 @@ Known families (blocks in the eight block colours and five more, blocks with
 procedural and image textures, pybullet_data random_urdfs 000-149 as they come
 200-349 with random patch textures and 350-499 light with small dark prints)
 are divided 70 / 10 / 20 into
-train / val / test by a stable hash of the object id. The novel split holds families never used for training
-(random_urdfs 500-599 with procedural noise textures, pybullet_data toys and
-objects). Objects given with ``--objects`` form a split of their own.
+train / val / test by a stable hash of the object id. The novel split is the
+same procedural shape generator with another texture kind (random_urdfs
+500-579 by default, with procedural noise textures), plus pybullet_data toys
+and the mug. Objects given with ``--objects`` form a split of their own.
 """
 
 from __future__ import annotations

@@ -3,13 +3,21 @@
 Each trial gets its own simulator client and a seed derived from
 (seed, scene name, trial index) only, so the worker that runs it and the order
 of scenes never change its result.
+
+Worker processes end with their parent: SIGINT and SIGTERM stop the run in the
+parent (``EvaluationInterrupted``) after the workers are terminated, and a
+worker whose parent disappears (even by SIGKILL) exits on its own.
 """
 
 from __future__ import annotations
 
+import os
+import signal
+import threading
 import time
 import zlib
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -51,6 +59,24 @@ class TrialResult:
     pushes: int = 0
     anomalies: list = field(default_factory=list)
     steps: list = field(default_factory=list)
+    lookahead_tries: int | None = None   # simulated tries of a privileged policy, all decisions together
+
+
+class EvaluationInterrupted(BaseException):
+    """The run was stopped by a signal (SIGTERM); the workers are already gone."""
+
+    def __init__(self, signum: int):
+        self.signum = signum
+        super().__init__(f"stopped by {signal.Signals(signum).name}")
+
+
+def describe_anomalies(anomalies) -> str:
+    """'kind object (detail); ...' for the simulator anomalies that invalidate a trial."""
+    parts = []
+    for a in anomalies:
+        if a.invalidates:
+            parts.append(f"{a.kind} {a.object}".strip() + (f" ({a.detail})" if a.detail else ""))
+    return "; ".join(parts) or "no reason given"
 
 
 def trial_seed(seed: int, scene_name: str, trial: int) -> int:
@@ -84,7 +110,7 @@ def run_trial(scene_file: str, trial: int, config: EvalConfig) -> TrialResult:
                              "", state.n_cluster, state.limit, 0.0,
                              anomalies=[a.to_dict() for a in report.anomalies])
         if not report.valid:
-            result.reason = "invalid scene: " + ", ".join(a.kind for a in report.anomalies)
+            result.reason = "invalid scene: " + describe_anomalies(report.anomalies)
             result.seconds = time.perf_counter() - started
             return result
         policy.reset(TrialContext(scene.name, scene.task, state.limit, rng, 16,
@@ -92,6 +118,7 @@ def run_trial(scene_file: str, trial: int, config: EvalConfig) -> TrialResult:
         after = scene_features(obs.truth, obs.heightmaps.depth)
         while not state.done:
             action = policy.act(obs)
+            info = decision_info(policy)
             before = after                  # the features of the observation the policy just saw
             if record is not None:
                 write_step(record, state.motions, obs, action, env.config.primitives.push_length)
@@ -105,11 +132,18 @@ def run_trial(scene_file: str, trial: int, config: EvalConfig) -> TrialResult:
             result.steps.append({"action": action.to_dict(), "grasped": step.grasped,
                                  "grasped_target": step.grasped_target,
                                  "visible_target_px": after.visible_px, "border_occupancy": round(after.r_b, 4),
-                                 "objects_on_target": after.on_top, "visible_before": before.visible_px})
+                                 "objects_on_target": after.on_top, "visible_before": before.visible_px,
+                                 **({"lookahead": info} if info else {})})
+            if "lookahead_tries" in info:
+                result.lookahead_tries = (result.lookahead_tries or 0) + int(info["lookahead_tries"])
+            if not step.valid:
+                result.reason = f"invalid after motion {state.motions}: " + describe_anomalies(step.anomalies)
         if record is not None:
             write_step(record, state.motions, obs, None, env.config.primitives.push_length)
-        result.success, result.motions, result.reason = state.success, state.motions, state.reason
+        result.success, result.motions = state.success, state.motions
         result.valid = not state.reason.startswith("invalid")
+        if result.valid or not result.reason:       # an invalid step keeps its own, more detailed reason
+            result.reason = state.reason
     result.seconds = time.perf_counter() - started
     return result
 
@@ -132,36 +166,97 @@ def _perception(config: EvalConfig):
     return perceive
 
 
+def decision_info(policy) -> dict:
+    """What a policy says about its last decision (``decision_info()``, e.g. its look-ahead tries), or {}."""
+    report = getattr(policy, "decision_info", None)
+    return dict(report()) if callable(report) else {}
+
+
 def _run_job(job):
     return run_trial(*job)
 
 
-def _worker_init():
+def _exit_when_orphaned(parent: int, interval: float = 0.25) -> None:
+    while True:
+        time.sleep(interval)
+        if os.getppid() != parent:
+            os._exit(1)
+
+
+def _worker_init(parent: int):
+    """Workers leave SIGINT to their parent (which stops them) and exit if the parent disappears."""
     from iosg_cli.sim.client import mute_native_stdout
 
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_exit_when_orphaned, args=(parent,), daemon=True, name="orphan-watch").start()
     mute_native_stdout()
+
+
+@contextmanager
+def _signals_raise():
+    """In the main thread, SIGTERM raises ``EvaluationInterrupted`` (SIGINT already raises KeyboardInterrupt)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        signal.signal(signum, signal.SIG_DFL)      # a second SIGTERM during the clean-up ends the process
+        raise EvaluationInterrupted(signum)
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
+
+
+def _stop_workers(pool: ProcessPoolExecutor, grace: float = 2.0) -> None:
+    """Terminate the pool's worker processes now (a running trial is abandoned)."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    for proc in processes:
+        if proc.is_alive():
+            proc.terminate()
+    deadline = time.monotonic() + grace
+    for proc in processes:
+        proc.join(max(0.0, deadline - time.monotonic()))
+        if proc.is_alive():
+            proc.kill()
+            proc.join(1.0)
 
 
 def run_evaluation(scene_files: list[Path], config: EvalConfig,
                    progress: Callable[[TrialResult], None] | None = None) -> list[TrialResult]:
-    """All trials of all scenes; results in (scene, trial) order whatever the worker count."""
+    """All trials of all scenes; results in (scene, trial) order whatever the worker count.
+
+    SIGTERM (and SIGINT) stop the run: workers are terminated before ``EvaluationInterrupted``
+    (or KeyboardInterrupt) reaches the caller; no result is returned.
+    """
     jobs = [(str(f), t, config) for f in scene_files for t in range(config.trials)]
     results: list[TrialResult] = []
-    if config.workers <= 1:
-        for job in jobs:
-            res = _run_job(job)
-            results.append(res)
-            if progress:
-                progress(res)
-    else:
-        import multiprocessing as mp
-
-        with ProcessPoolExecutor(max_workers=config.workers, mp_context=mp.get_context("spawn"),
-                                 initializer=_worker_init) as pool:
-            for res in pool.map(_run_job, jobs):
+    with _signals_raise():
+        if config.workers <= 1:
+            for job in jobs:
+                res = _run_job(job)
                 results.append(res)
                 if progress:
                     progress(res)
+            return results
+        import multiprocessing as mp
+
+        pool = ProcessPoolExecutor(max_workers=config.workers, mp_context=mp.get_context("spawn"),
+                                   initializer=_worker_init, initargs=(os.getpid(),))
+        try:
+            futures = [pool.submit(_run_job, job) for job in jobs]   # not map: it cancels futures the pool
+            for future in futures:                                   # then fails to mark broken
+                res = future.result()
+                results.append(res)
+                if progress:
+                    progress(res)
+        except BaseException:
+            _stop_workers(pool)
+            raise
+        finally:
+            pool.shutdown(wait=True)
     return results
 
 
@@ -175,6 +270,8 @@ def summarise(results: list[TrialResult], config: EvalConfig) -> dict:
     def stats(rs: list[TrialResult]) -> dict:
         valid = [r for r in rs if r.valid]
         ok = [r for r in valid if r.success]
+        counted = [r for r in rs if r.lookahead_tries is not None]
+        decisions = sum(len(r.steps) for r in counted)
         return {
             "trials": len(rs),
             "valid_trials": len(valid),
@@ -182,10 +279,13 @@ def summarise(results: list[TrialResult], config: EvalConfig) -> dict:
             "success_rate": (len(ok) / len(valid)) if valid else None,
             "mean_motions": (float(np.mean([r.motions for r in valid])) if valid else None),
             "mean_motions_success": (float(np.mean([r.motions for r in ok])) if ok else None),
+            **({"lookahead_tries_per_decision": sum(r.lookahead_tries for r in counted) / decisions}
+               if decisions else {}),
         }
 
     for file, rs in by_scene.items():
-        cases.append({"scene": rs[0].scene, "file": file, "task": rs[0].task, **stats(rs)})
+        invalid = [{"trial": r.trial, "reason": r.reason} for r in rs if not r.valid]
+        cases.append({"scene": rs[0].scene, "file": file, "task": rs[0].task, **stats(rs), "invalid": invalid})
     by_task = {}
     for task in sorted({r.task for r in results}):
         by_task[task] = stats([r for r in results if r.task == task])

@@ -4,17 +4,25 @@ Entry-point groups ``iosg.segmenters`` and ``iosg.similarity``: each entry
 names a factory (a class or a function) that takes keyword options and
 returns a backend. iosg registers its own built-ins the same way in its
 pyproject. ``IOSG_DISABLE_PLUGIN_AUTOLOAD=1`` loads only iosg's own entries.
-A plugin that fails to import is reported with a warning and skipped.
+
+Built-ins are registered first and keep their names. A plugin whose name is
+already taken is reported and skipped (not even imported); it can still be
+chosen by its qualified name ``DISTRIBUTION:NAME`` (e.g. ``my-plugin:tsn``),
+which names any entry, built-in or plugin, unambiguously. A plugin that fails
+to import (any exception, ``sys.exit`` included; only KeyboardInterrupt
+propagates) is reported with a warning and skipped.
 """
 
 from __future__ import annotations
 
 import os
+import re
 import threading
 import warnings
 from dataclasses import dataclass
 from importlib import metadata
 
+from iosg_cli.errors import IosgError
 from iosg_cli.registry import Registry
 
 GROUPS = {"segmenter": "iosg.segmenters", "similarity": "iosg.similarity"}
@@ -22,7 +30,12 @@ OWN_DISTRIBUTION = "iosg"
 
 
 class PluginWarning(UserWarning):
-    """A plugin could not be loaded."""
+    """A plugin could not be loaded, or its name was taken."""
+
+
+def canonical(distribution: str) -> str:
+    """A distribution name as pip compares them: lower case, runs of '-', '_', '.' as one '-'."""
+    return re.sub(r"[-_.]+", "-", distribution).lower()
 
 
 @dataclass
@@ -33,6 +46,29 @@ class PluginRecord:
     distribution: str
     loaded: bool
     error: str = ""
+    status: str = ""              # loaded | failed | skipped (the name is taken)
+
+    @property
+    def qualified(self) -> str:
+        return f"{canonical(self.distribution)}:{self.name}"
+
+    @property
+    def selected_as(self) -> str:
+        """What to pass to --segmenter / --similarity to use this entry."""
+        return self.name if self.status == "loaded" else self.qualified if self.status == "skipped" else "-"
+
+
+def _import(ep) -> tuple[object | None, str]:
+    """(factory, "") or (None, error text); a plugin may raise anything, even SystemExit, at import."""
+    try:
+        factory = ep.load()
+    except KeyboardInterrupt:
+        raise
+    except BaseException as exc:  # a broken plugin must not break iosg
+        return None, f"{type(exc).__name__}: {exc}"
+    if not callable(factory):
+        return None, f"{ep.value} is a {type(factory).__name__}, not a class or function"
+    return factory, ""
 
 
 class PluginRegistry(Registry):
@@ -42,6 +78,8 @@ class PluginRegistry(Registry):
         super().__init__(kind)
         self.group = group
         self.records: list[PluginRecord] = []
+        self._entries: dict[str, object] = {}        # qualified name -> entry point
+        self._qualified: dict[str, object] = {}      # qualified name -> factory, once imported
         self._loaded = False
         self._lock = threading.Lock()
 
@@ -55,39 +93,69 @@ class PluginRegistry(Registry):
         if force:
             self._factories.clear()
             self._origins.clear()
+            self._entries.clear()
+            self._qualified.clear()
             self.records.clear()
         self._loaded = True
         own_only = os.environ.get("IOSG_DISABLE_PLUGIN_AUTOLOAD", "") not in ("", "0", "false", "no")
-        for ep in sorted(metadata.entry_points(group=self.group), key=lambda e: e.name):
+        found = []
+        for ep in metadata.entry_points(group=self.group):
             dist = ep.dist.name if ep.dist is not None else "?"
             if own_only and dist != OWN_DISTRIBUTION:
                 continue
+            found.append((dist != OWN_DISTRIBUTION, ep.name, canonical(dist), dist, ep))
+        for plugin, _, _, dist, ep in sorted(found, key=lambda f: f[:3]):     # built-ins first
+            record = PluginRecord(self.kind, ep.name, ep.value, dist, False)
+            self.records.append(record)
+            self._entries[record.qualified] = ep
             if ep.name in self._factories:
-                self.records.append(PluginRecord(self.kind, ep.name, ep.value, dist, False,
-                                                 f"name already taken by {self._origins[ep.name]}"))
-                warnings.warn(f"{self.kind} plugin {ep.name!r} from {dist} skipped: the name is already taken "
-                              f"by {self._origins[ep.name]}", PluginWarning, stacklevel=2)
+                record.status = "skipped"
+                record.error = (f"the name is taken by {self._origins[ep.name]}; "
+                                f"select this one as {record.qualified}")
+                warnings.warn(f"{self.kind} plugin {ep.name!r} from {dist} skipped: {record.error}",
+                              PluginWarning, stacklevel=2)
                 continue
-            try:
-                factory = ep.load()
-            except Exception as exc:  # a broken plugin must not break iosg
-                self.records.append(PluginRecord(self.kind, ep.name, ep.value, dist, False,
-                                                 f"{type(exc).__name__}: {exc}"))
-                warnings.warn(f"{self.kind} plugin {ep.name!r} ({ep.value}, from {dist}) failed to load: "
-                              f"{type(exc).__name__}: {exc}", PluginWarning, stacklevel=2)
+            factory, error = _import(ep)
+            if factory is None:
+                record.status, record.error = "failed", error
+                warnings.warn(f"{self.kind} plugin {ep.name!r} ({ep.value}, from {dist}) failed to load: {error}",
+                              PluginWarning, stacklevel=2)
                 continue
-            origin = "built-in" if dist == OWN_DISTRIBUTION else f"plugin {dist}"
+            record.loaded, record.status = True, "loaded"
             self._factories[ep.name] = factory
-            self._origins[ep.name] = origin
-            self.records.append(PluginRecord(self.kind, ep.name, ep.value, dist, True))
+            self._origins[ep.name] = "built-in" if not plugin else f"plugin {dist}"
+            self._qualified[record.qualified] = factory
 
     def names(self) -> list[str]:
         self.load()
         return super().names()
 
+    def qualified_names(self) -> list[str]:
+        self.load()
+        return sorted(self._entries)
+
     def get(self, name: str):
         self.load()
+        if ":" in name:
+            return self._get_qualified(name)
         return super().get(name)
+
+    def _get_qualified(self, name: str):
+        dist, _, short = name.partition(":")
+        key = f"{canonical(dist)}:{short}"
+        with self._lock:
+            if key in self._qualified:
+                return self._qualified[key]
+            if key not in self._entries:
+                raise IosgError(f"no {self.kind} named {name!r} is installed", source=f"--{self.kind}",
+                                fix=f"use a name or DISTRIBUTION:NAME from 'iosg plugins list' "
+                                    f"({', '.join(sorted(self._entries))})")
+            factory, error = _import(self._entries[key])
+            if factory is None:
+                raise IosgError(f"{self.kind} {name!r} failed to load: {error}", source=f"--{self.kind}",
+                                fix="fix or uninstall that plugin, or choose another backend")
+            self._qualified[key] = factory
+            return factory
 
 
 SEGMENTERS = PluginRegistry("segmenter", GROUPS["segmenter"])

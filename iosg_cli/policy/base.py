@@ -30,6 +30,9 @@ class TrialContext:
 
 @runtime_checkable
 class Policy(Protocol):
+    """Observation in, action out. A policy may also define ``decision_info() -> dict`` about its
+    last decision (a privileged one reports ``lookahead_tries``); the runner records it per step."""
+
     name: str
     privileged: bool
 

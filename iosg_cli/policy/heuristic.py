@@ -5,7 +5,8 @@ objects that cover or crowd the target away from it (or the target out of the
 clutter). Candidates come from the target's true pose; each is tried in the
 simulator and undone (``TabletopEnv.lookahead``), and the best is executed.
 It is privileged: a yardstick that shows the harness and the physics of PUSH
-and GRASP are sound, not a method for real robots.
+and GRASP are sound, not a method for real robots. Its simulated tries are part
+of its cost: ``decision_info()`` counts them for the last decision.
 """
 
 from __future__ import annotations
@@ -47,6 +48,11 @@ class HeuristicPolicy:
         self.task = "coordination"
         self.motions_left = 5
         self.K = 16
+        self.tries = {"grasp": 0, "push": 0, "grasp_after_push": 0}
+
+    def decision_info(self) -> dict:
+        """Simulated look-ahead tries of the last decision, by kind and in total."""
+        return {"lookahead_tries": sum(self.tries.values()), **{f"{k}_tries": v for k, v in self.tries.items()}}
 
     def reset(self, context: TrialContext) -> None:
         if context.simulator is None:
@@ -61,6 +67,7 @@ class HeuristicPolicy:
         env = self.env
         depth = obs.heightmaps.depth
         self.motions_left -= 1
+        self.tries = dict.fromkeys(self.tries, 0)
         target = env.target
         if target is None:
             return self._fallback(obs)
@@ -203,6 +210,7 @@ class HeuristicPolicy:
     def _grasp_works(self, action: Action, depth: np.ndarray) -> bool:
         env = self.env
         pos, theta, surface = env.action_geometry(action, depth)
+        self.tries["grasp"] += 1
         with env.lookahead():
             out = env.execute(Primitive.GRASP, pos, theta, surface)
             return out.held_body == env.target.body
@@ -211,6 +219,7 @@ class HeuristicPolicy:
         env = self.env
         target = env.target.body
         pos, theta, surface = env.action_geometry(action, depth)
+        self.tries["push"] += 1
         with env.lookahead():
             before = {b: np.array(env.pose(b)[0]) for b in env.objects}
             env.execute(Primitive.PUSH, pos, theta, surface)
@@ -231,6 +240,7 @@ class HeuristicPolicy:
         target = env.target.body
         for cand in self.grasp_candidates_simple()[: self.config.grasps_after_push]:
             pos, theta, surface = cand
+            self.tries["grasp_after_push"] += 1
             with env.lookahead():
                 out = env.execute(Primitive.GRASP, pos, theta, surface)
                 if out.held_body == target:

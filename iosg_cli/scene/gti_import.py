@@ -1,124 +1,309 @@
-"""Importer for the test-case text format of GTI / VPG.
+"""Importer for the test-case text formats of GTI and VPG.
 
-One object per line: ``LABEL MESH x y z a b c``. LABEL is a colour name
-(``block`` is the grey obstacle; the single coloured object of a GTI case is
-the target), MESH a file in the mesh folder the user passes, the position in
-that simulator's frame (x in [-0.724, -0.276]: add 1.0 to land in ours) and
-the angles Euler angles with R = Rx(a) * Ry(b) * Rz(c).
+One object per line, in one of two variants told apart by their columns:
+
+- GTI, 8 columns: ``LABEL MESH x y z a b c``. LABEL is a colour name
+  (``block`` is the grey obstacle; the single coloured object of a GTI case
+  is the target).
+- VPG, 10 columns: ``MESH r g b x y z a b c`` with the colour as floats in
+  0-1; the target is given by its line number (``--target LINE``).
+
+MESH is a file in the mesh folder the user passes, the position is in that
+simulator's frame (x in [-0.724, -0.276]: add 1.0 to land in ours) and the
+angles are Euler angles with R = Rx(a) * Ry(b) * Rz(c). The pose is that of
+the simulator's shape frame, whose axes are a signed permutation P of the mesh
+file's: world = R * P * v + t. P is recovered per mesh file from the cases
+themselves (``mesh_frames``) unless given or kept as the identity.
 """
 
 from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from iosg_cli.errors import SceneError
+from iosg_cli.errors import IosgError, SceneError
 from iosg_cli.scene.colors import PALETTE, parse_color
+from iosg_cli.scene.mesh_frames import (
+    AxisRotation,
+    FrameConfig,
+    FrameResult,
+    PlacedObject,
+    load_mesh_shape,
+    matrix_to_quaternion,
+    parse_rotation,
+    recover_frames,
+)
 from iosg_cli.scene.schema import ObjectSpec, Scene, TASKS
 
 X_OFFSET = 1.0
+GTI_COLUMNS = "LABEL MESH x y z a b c"
+VPG_COLUMNS = "MESH r g b x y z a b c"
 
 
 @dataclass
 class GtiObject:
     line: int
-    label: str
+    label: str                               # palette name (GTI); "" in VPG cases
     mesh: str
     position: tuple[float, float, float]
     angles: tuple[float, float, float]
+    color: tuple[float, float, float] | None = None   # floats in 0-1
 
 
-def parse_gti_case(path: str | Path) -> list[GtiObject]:
-    """Read a case file; errors name the line and the fix."""
+@dataclass
+class GtiCase:
+    path: Path
+    format: str                              # gti | vpg
+    objects: list[GtiObject] = field(default_factory=list)
+
+
+def _numbers(parts: list[str], path: Path, number: int, what: str) -> list[float]:
+    try:
+        values = [float(v) for v in parts]
+    except ValueError:
+        raise SceneError(f"{what} must be numbers", source=str(path), field=f"line {number}",
+                         fix=f"write {what} as decimal numbers") from None
+    if not all(math.isfinite(v) for v in values):
+        raise SceneError(f"{what} must be finite", source=str(path), field=f"line {number}",
+                         fix="replace nan / inf values")
+    return values
+
+
+def parse_gti_case(path: str | Path) -> GtiCase:
+    """Read a case file of either variant; errors name the line and the fix."""
     path = Path(path)
     if not path.is_file():
         raise SceneError("test case file not found", source=str(path), fix="check the path to the .txt case")
-    objects = []
+    case = GtiCase(path, "")
     for number, raw in enumerate(path.read_text(encoding="utf-8", errors="replace").splitlines(), start=1):
         text = raw.strip()
         if not text or text.startswith("#"):
             continue
         parts = text.split()
-        if len(parts) != 8:
-            raise SceneError(f"expected 8 columns 'LABEL MESH x y z a b c', found {len(parts)}", source=str(path),
-                             field=f"line {number}", fix="write one object per line with a label, a mesh and six numbers")
-        label, mesh = parts[0].lower(), parts[1]
-        if label not in PALETTE:
-            raise SceneError(f"unknown label {parts[0]!r}", source=str(path), field=f"line {number}",
-                             fix=f"use block or a colour: {', '.join(sorted(PALETTE))}")
-        try:
-            values = [float(v) for v in parts[2:]]
-        except ValueError:
-            raise SceneError("position and angles must be numbers", source=str(path), field=f"line {number}",
-                             fix="write x y z a b c as decimal numbers") from None
-        if not all(math.isfinite(v) for v in values):
-            raise SceneError("position and angles must be finite", source=str(path), field=f"line {number}",
-                             fix="replace nan / inf values")
-        objects.append(GtiObject(number, label, mesh, tuple(values[:3]), tuple(values[3:])))
-    if not objects:
+        fmt = {8: "gti", 10: "vpg"}.get(len(parts))
+        if fmt is None or (case.format and fmt != case.format):
+            expected = {"gti": f"8 columns '{GTI_COLUMNS}'", "vpg": f"10 columns '{VPG_COLUMNS}'"}
+            if case.format:
+                message = (f"expected {expected[case.format]} like the case's first object, found {len(parts)}")
+            else:
+                message = (f"expected 8 columns '{GTI_COLUMNS}' (GTI) or 10 columns '{VPG_COLUMNS}' (VPG), "
+                           f"found {len(parts)}")
+            raise SceneError(message, source=str(path), field=f"line {number}",
+                             fix="write one object per line; all lines of a case in the same variant")
+        case.format = fmt
+        if fmt == "gti":
+            label, mesh = parts[0].lower(), parts[1]
+            if label not in PALETTE:
+                raise SceneError(f"unknown label {parts[0]!r}", source=str(path), field=f"line {number}",
+                                 fix=f"use block or a colour: {', '.join(sorted(PALETTE))}")
+            values = _numbers(parts[2:], path, number, "position and angles")
+            color = parse_color(label)
+        else:
+            label, mesh = "", parts[0]
+            color = tuple(_numbers(parts[1:4], path, number, "the colour r g b"))
+            if not all(0.0 <= c <= 1.0 for c in color):
+                raise SceneError(f"colour {list(color)} is outside 0-1", source=str(path), field=f"line {number}",
+                                 fix="write r g b as floats between 0 and 1 (divide 0-255 values by 255)")
+            values = _numbers(parts[4:], path, number, "position and angles")
+        case.objects.append(GtiObject(number, label, mesh, tuple(values[:3]), tuple(values[3:]), color))
+    if not case.objects:
         raise SceneError("the case has no objects", source=str(path), fix="give a file with one object per line")
-    return objects
+    return case
+
+
+def euler_xyz_matrix(a: float, b: float, c: float) -> np.ndarray:
+    """R = Rx(a) * Ry(b) * Rz(c)."""
+    ca, sa, cb, sb, cc, sc = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(c), math.sin(c)
+    rx = np.array([[1, 0, 0], [0, ca, -sa], [0, sa, ca]])
+    ry = np.array([[cb, 0, sb], [0, 1, 0], [-sb, 0, cb]])
+    rz = np.array([[cc, -sc, 0], [sc, cc, 0], [0, 0, 1]])
+    return rx @ ry @ rz
 
 
 def euler_xyz_to_quaternion(a: float, b: float, c: float) -> tuple[float, float, float, float]:
     """Quaternion (x, y, z, w) of R = Rx(a) * Ry(b) * Rz(c)."""
-    def q_axis(axis, angle):
-        s = math.sin(angle / 2)
-        v = [0.0, 0.0, 0.0]
-        v[axis] = s
-        return np.array([*v, math.cos(angle / 2)])
+    return matrix_to_quaternion(euler_xyz_matrix(a, b, c))
 
-    def mul(q1, q2):
-        x1, y1, z1, w1 = q1
-        x2, y2, z2, w2 = q2
-        return np.array([w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                         w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-                         w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-                         w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2])
 
-    q = mul(mul(q_axis(0, a), q_axis(1, b)), q_axis(2, c))
-    q /= np.linalg.norm(q)
-    return tuple(float(v) for v in q)
+def choose_target(case: GtiCase, target: str | None) -> GtiObject:
+    """The target object: the single coloured one (GTI), or the one ``--target`` names."""
+    source = str(case.path)
+    if target is not None:
+        if target.isdigit():
+            chosen = [o for o in case.objects if o.line == int(target)]
+        elif case.format == "vpg":
+            raise SceneError(f"--target {target!r} is not a line number", source=source,
+                             fix="VPG-format cases have no colour names: give the target's line number")
+        else:
+            chosen = [o for o in case.objects if o.label == target.lower()]
+        if len(chosen) != 1:
+            raise SceneError(f"--target {target!r} matches {len(chosen)} objects", source=source,
+                             fix="give a line number or a colour that appears exactly once")
+        return chosen[0]
+    if case.format == "vpg":
+        raise SceneError("a VPG-format case does not mark its target", source=source,
+                         fix="pass --target with the target's line number")
+    coloured = [o for o in case.objects if o.label != "block"]
+    if len(coloured) != 1:
+        raise SceneError(f"the case has {len(coloured)} coloured objects, so the target is ambiguous",
+                         source=source, fix="pass --target with the target's line number or colour")
+    return coloured[0]
+
+
+@dataclass
+class ImportOptions:
+    task: str = "coordination"
+    target: str | None = None
+    mesh_scale: float = 1.0
+    mesh_frames: tuple[str, ...] = ()     # "MESH=ROTATION" overrides
+    as_is: bool = False                   # P = identity for every mesh not overridden
+    frames: FrameConfig = field(default_factory=FrameConfig)
+
+
+@dataclass
+class GtiImport:
+    scenes: list[Scene]
+    frames: FrameResult
+    mesh_files: list[Path]
+
+
+def mesh_files(cases: list[GtiCase], mesh_dir: str | Path) -> list[Path]:
+    """The mesh files the cases use (checked to exist), in order of first use."""
+    mesh_dir = Path(mesh_dir)
+    if not mesh_dir.is_dir():
+        raise SceneError("mesh folder not found", source=str(mesh_dir), fix="pass --mesh-dir with the block meshes")
+    found: list[Path] = []
+    for case in cases:
+        for o in case.objects:
+            path = mesh_dir / o.mesh
+            if not path.is_file():
+                raise SceneError(f"mesh {o.mesh!r} not found in {mesh_dir}", source=str(case.path),
+                                 field=f"line {o.line}",
+                                 fix="pass --mesh-dir with the folder that holds the case's mesh files")
+            if path not in found:
+                found.append(path)
+    return found
+
+
+def find_case_files(paths: list[Path]) -> list[Path]:
+    """Case files given directly or as folders of ``.txt`` cases, each once, in order."""
+    files: list[Path] = []
+    for path in map(Path, paths):
+        if path.is_dir():
+            found = sorted(path.glob("*.txt"))
+            if not found:
+                raise IosgError("the folder holds no .txt test case", source=str(path),
+                                fix="give case files or a folder of .txt cases")
+            files.extend(found)
+        else:
+            files.append(path)
+    unique: list[Path] = []
+    for f in files:
+        if f.resolve() not in {u.resolve() for u in unique}:
+            unique.append(f)
+    return unique
+
+
+def output_paths(cases: list[Path], out: Path) -> list[Path]:
+    """Scene file per case: ``out`` itself for one case, else ``out/<case name>.yaml`` (``out`` a folder)."""
+    out = Path(out)
+    if len(cases) == 1 and not out.is_dir():
+        return [out]
+    if out.exists() and not out.is_dir():
+        raise IosgError(f"{out} is a file, but {len(cases)} cases need a folder", source="--out",
+                        fix="give a folder for --out (it is created if missing)")
+    outputs = [out / f"{c.stem}.yaml" for c in cases]
+    dup = next((o for o in outputs if outputs.count(o) > 1), None)
+    if dup is not None:
+        raise IosgError(f"two cases would both be written to {dup}", source="CASES",
+                        fix="give cases with different file names")
+    return outputs
+
+
+def _given_frames(entries, cases: list[GtiCase], mesh_dir: Path, scale: float) -> dict[str, AxisRotation]:
+    names: dict[str, set[str]] = {}
+    for case in cases:
+        for o in case.objects:
+            key = f"{(mesh_dir / o.mesh).resolve()}@{scale}"
+            names.setdefault(key, set()).update({o.mesh, Path(o.mesh).name})
+    given = {}
+    for entry in entries:
+        mesh, sep, rotation = entry.rpartition("=")
+        if not sep or not mesh.strip():
+            raise IosgError(f"bad value {entry!r}", source="--mesh-frame",
+                            fix="write MESH=ROTATION, e.g. --mesh-frame 3.obj=x,-z,y")
+        keys = [k for k, n in names.items() if mesh.strip() in n]
+        if not keys:
+            known = sorted({min(n, key=len) for n in names.values()})
+            raise IosgError(f"no case uses a mesh {mesh.strip()!r}", source="--mesh-frame",
+                            fix=f"name one of the meshes the cases use: {', '.join(known)}")
+        for key in keys:
+            given[key] = parse_rotation(rotation, "--mesh-frame")
+    return given
+
+
+def import_gti_cases(cases: list[GtiCase], mesh_dir: str | Path, options: ImportOptions | None = None,
+                     out_dirs: list[Path | None] | None = None) -> GtiImport:
+    """Convert parsed cases into Scenes, with the mesh frames chosen jointly over all of them.
+
+    Mesh paths in a scene are relative to its ``out_dirs`` entry when given (absolute otherwise).
+    """
+    options = options or ImportOptions()
+    mesh_dir = Path(mesh_dir)
+    if options.task not in TASKS:
+        raise SceneError(f"unknown task {options.task!r}", source="--task", fix=f"use one of: {', '.join(TASKS)}")
+    files = mesh_files(cases, mesh_dir)
+    targets = [choose_target(case, options.target) for case in cases]
+    given = _given_frames(options.mesh_frames, cases, mesh_dir, options.mesh_scale)
+    shapes, placed, keys = {}, [], []
+    for case in cases:
+        keys.append([])
+        for k, o in enumerate(case.objects):
+            path = mesh_dir / o.mesh
+            key = f"{path.resolve()}@{options.mesh_scale}"
+            if key not in shapes:
+                shapes[key] = load_mesh_shape(path, o.mesh, options.mesh_scale)
+            x, y, z = o.position
+            placed.append(PlacedObject(str(case.path), _object_name(case, o, k), key,
+                                       np.array([x + X_OFFSET, y, z]), euler_xyz_matrix(*o.angles)))
+            keys[-1].append(key)
+    frames = recover_frames(shapes, placed, given, recover=not options.as_is, config=options.frames)
+    scenes = []
+    out_dirs = out_dirs or [None] * len(cases)
+    for case, target, case_keys, out_dir in zip(cases, targets, keys, out_dirs):
+        specs = []
+        for k, (o, key) in enumerate(zip(case.objects, case_keys)):
+            path = (mesh_dir / o.mesh).resolve()
+            shown = os.path.relpath(path, Path(out_dir).resolve()) if out_dir else str(path)
+            x, y, z = o.position
+            rot = euler_xyz_matrix(*o.angles) @ frames.rotation(key).matrix
+            specs.append(ObjectSpec(name=_object_name(case, o, k), mesh=shown, color=o.color,
+                                    position=(x + X_OFFSET, y, z), quaternion=matrix_to_quaternion(rot),
+                                    scale=options.mesh_scale, target=o is target))
+        variant = "GTI" if case.format == "gti" else "VPG"
+        scenes.append(Scene(name=case.path.stem, task=options.task, objects=specs,
+                            description=f"imported from {case.path.name} ({variant} test-case format)"))
+    return GtiImport(scenes, frames, files)
+
+
+def _object_name(case: GtiCase, o: GtiObject, k: int) -> str:
+    return f"{o.label}{k}" if case.format == "gti" else f"object{k}"
 
 
 def gti_scene(case: str | Path, mesh_dir: str | Path, task: str = "coordination", name: str | None = None,
-              target: str | None = None, out_dir: str | Path | None = None, mesh_scale: float = 1.0) -> Scene:
-    """Convert a case file into a Scene (mesh paths relative to ``out_dir`` when given)."""
-    case, mesh_dir = Path(case), Path(mesh_dir)
-    if task not in TASKS:
-        raise SceneError(f"unknown task {task!r}", source="--task", fix=f"use one of: {', '.join(TASKS)}")
-    if not mesh_dir.is_dir():
+              target: str | None = None, out_dir: str | Path | None = None, mesh_scale: float = 1.0,
+              mesh_frames: tuple[str, ...] = (), as_is: bool = False) -> Scene:
+    """Convert one case file into a Scene (mesh paths relative to ``out_dir`` when given)."""
+    options = ImportOptions(task=task, target=target, mesh_scale=mesh_scale, mesh_frames=tuple(mesh_frames),
+                            as_is=as_is)
+    if not Path(mesh_dir).is_dir():
         raise SceneError("mesh folder not found", source=str(mesh_dir), fix="pass --mesh-dir with the block meshes")
-    objects = parse_gti_case(case)
-    coloured = [o for o in objects if o.label != "block"]
-    if target is not None:
-        if target.isdigit():
-            chosen = [o for o in objects if o.line == int(target)]
-        else:
-            chosen = [o for o in objects if o.label == target.lower()]
-        if len(chosen) != 1:
-            raise SceneError(f"--target {target!r} matches {len(chosen)} objects", source=str(case),
-                             fix="give a line number or a colour that appears exactly once")
-        target_obj = chosen[0]
-    elif len(coloured) == 1:
-        target_obj = coloured[0]
-    else:
-        raise SceneError(f"the case has {len(coloured)} coloured objects, so the target is ambiguous",
-                         source=str(case), fix="pass --target with the target's line number or colour")
-    specs = []
-    for k, o in enumerate(objects):
-        mesh_path = mesh_dir / o.mesh
-        if not mesh_path.is_file():
-            raise SceneError(f"mesh {o.mesh!r} not found in {mesh_dir}", source=str(case), field=f"line {o.line}",
-                             fix="pass --mesh-dir with the folder that holds the case's mesh files")
-        shown = os.path.relpath(mesh_path.resolve(), Path(out_dir).resolve()) if out_dir else str(mesh_path.resolve())
-        x, y, z = o.position
-        specs.append(ObjectSpec(
-            name=f"{o.label}{k}", mesh=shown, color=parse_color(o.label), position=(x + X_OFFSET, y, z),
-            quaternion=euler_xyz_to_quaternion(*o.angles), scale=mesh_scale, target=o is target_obj))
-    return Scene(name=name or case.stem, task=task, objects=specs,
-                 description=f"imported from {case.name} (GTI / VPG test-case format)")
+    scene = import_gti_cases([parse_gti_case(case)], mesh_dir, options,
+                             [Path(out_dir) if out_dir else None]).scenes[0]
+    if name:
+        scene.name = name
+    return scene

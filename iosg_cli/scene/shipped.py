@@ -33,3 +33,26 @@ def resolve_shipped(name: str) -> list[Path] | None:
             return [candidate]
     matches = sorted(root.glob(f"*/{name}.yaml"))
     return matches or None
+
+
+def scene_files(items: list[str]) -> list[Path]:
+    """Scene files for command arguments: paths, folders, globs or shipped names ('all', 'coordination', ...).
+
+    Resolved like ``iosg eval``'s arguments (an existing path wins over a shipped name), without loading them.
+    """
+    from iosg_cli.scene.loader import find_scene_files
+
+    files: list[Path] = []
+    for item in items:
+        if not Path(item).exists() and not any(c in item for c in "*?["):
+            shipped = resolve_shipped(item)
+            if shipped:
+                files.extend(shipped)
+                continue
+        files.extend(find_scene_files([item]))
+    seen, unique = set(), []
+    for f in files:
+        if f.resolve() not in seen:
+            seen.add(f.resolve())
+            unique.append(f)
+    return unique

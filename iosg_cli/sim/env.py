@@ -22,6 +22,7 @@ from iosg_cli.sim.gripper import Gripper, HandConfig
 from iosg_cli.sim.meshes import default_cache_dir
 from iosg_cli.sim.objects import SimObject, spawn
 from iosg_cli.sim.primitives import Mover, PrimitiveConfig, PrimitiveOutcome, grasp, push
+from iosg_cli.sim.settle import SettleConfig, separate
 from iosg_cli.types import Action, GroundTruth, Observation, Primitive, ReferenceView, Workspace
 
 TARGET_RAY_GROUP = 2   # collision-filter bit that only the target carries (for footprint rays)
@@ -36,18 +37,36 @@ class SimConfig:
     table_color: tuple[float, float, float] = (0.33, 0.33, 0.35)
     hand: HandConfig = field(default_factory=HandConfig)
     primitives: PrimitiveConfig = field(default_factory=PrimitiveConfig)
+    settle: SettleConfig = field(default_factory=SettleConfig)
     cache_dir: str | None = None
+
+
+LOST = ("left_workspace", "fell_through", "exploded")     # kinds of anomaly that remove the object
+INVALIDATING = ("fell_through", "exploded", "unsettled", "scattered", "displaced", "overlapping")
 
 
 @dataclass
 class Anomaly:
-    kind: str      # left_workspace | fell_through | exploded | unsettled
+    """Something that went wrong in the simulation; ``detail`` says what, in words a user can act on.
+
+    Kinds: left_workspace, fell_through, exploded (an object, removed); unsettled (the scene kept
+    moving); scattered (the scene: too many objects left the workspace while settling); displaced
+    (an object moved farther sideways than the limit while settling); overlapping (the scene: objects
+    start so far into each other that separating them gently would move one beyond that limit).
+    """
+
+    kind: str
     object: str
     detail: str = ""
 
     @property
     def invalidates(self) -> bool:
-        return self.kind in ("fell_through", "exploded", "unsettled")
+        return self.kind in INVALIDATING
+
+    @property
+    def message(self) -> str:
+        """One line for the console: 'displaced (box3): moved 7.2 cm sideways while settling (limit 5.0 cm)'."""
+        return f"{self.kind} ({self.object}): {self.detail}" if self.detail else f"{self.kind} ({self.object})"
 
     def to_dict(self) -> dict:
         return {"kind": self.kind, "object": self.object, "detail": self.detail}
@@ -58,10 +77,20 @@ class LoadReport:
     moved: list[tuple[str, float]] = field(default_factory=list)   # objects that moved > 1 cm while settling
     anomalies: list[Anomaly] = field(default_factory=list)
     resettled: int = 0
+    overlap: float = 0.0                     # deepest interpenetration found before dynamics, m (for
+                                             # overlaps deeper than about 1 cm Bullet's depth is a lower bound)
+    overlap_pair: tuple[str, str] | None = None
+    lost: int = 0                            # objects that left the workspace (or fell or flew) while settling
+    n_objects: int = 0
 
     @property
     def valid(self) -> bool:
         return not any(a.invalidates for a in self.anomalies)
+
+    @property
+    def reasons(self) -> list[str]:
+        """Why the load is invalid, one line per invalidating anomaly (empty when valid)."""
+        return [a.message for a in self.anomalies if a.invalidates]
 
 
 @dataclass
@@ -134,35 +163,84 @@ class TabletopEnv:
         self._reset_world()
         specs = list(objects if objects is not None else scene.objects)
         report = LoadReport()
+        starts: dict[int, tuple[str, np.ndarray]] = {}      # explicit objects: where they were placed
         if not specs and scene.generator is not None:
             from iosg_cli.scene.generators import sample_objects
 
             for spec in sample_objects(scene.generator, scene.workspace, rng):
                 self.add_object(spec, spec.position, self.p.getQuaternionFromEuler(spec.orientation))
+                self._separate(report)
                 self.settle(0.4)
+                report.n_objects += 1
         elif specs:
-            placed = []
             for spec in specs:
                 pos, quat = self._jittered_pose(spec, rng, scene)
                 obj = spawn(self.p, spec, self.cache_dir, pos, quat)
                 if spec.rest_on_table:
                     self.p.resetBasePositionAndOrientation(obj.body, [pos[0], pos[1], obj.half_height + 0.001], quat)
                 self._register(obj)
-                placed.append((obj, np.array(self.p.getBasePositionAndOrientation(obj.body)[0])))
+                starts[obj.body] = (obj.name, np.array(self.p.getBasePositionAndOrientation(obj.body)[0]))
+            report.n_objects = len(specs)
+            self._separate(report)
             self.settle()
-            for obj, before in placed:
-                after = np.array(self.p.getBasePositionAndOrientation(obj.body)[0])
-                dist = float(np.linalg.norm(after - before))
-                if dist > 0.01:
-                    report.moved.append((obj.name, dist))
-        report.anomalies.extend(self.check_objects())
-        if not report.valid or not self._at_rest():
+        moved: dict[int, np.ndarray] = {}
+        self._track_moves(starts, moved)
+        lost = self.check_objects()
+        if any(a.invalidates for a in lost) or not self._at_rest():
             report.resettled += 1
             self.settle(self.config.settle_time * 2)
+            self._track_moves(starts, moved)
+            lost += self.check_objects()
             if not self._at_rest():
-                report.anomalies.append(Anomaly("unsettled", "scene", "objects still moving after settling"))
+                lost.append(Anomaly("unsettled", "scene", "objects still moving after settling"))
+        report.anomalies.extend(lost)
+        self._judge_settle(report, starts, moved)
         self.reference = self.render_reference(rng) if reference else None
         return report
+
+    def _separate(self, report: LoadReport) -> None:
+        """Resolve interpenetrations by shifting objects (before any dynamics); remember the deepest."""
+        if not self.config.settle.separate:
+            return
+        found = separate(self.p, set(self.objects), self.config.settle)
+        names = {body: obj.name for body, obj in self.objects.items()}
+        if found.deepest > report.overlap and found.pair is not None:
+            report.overlap = found.deepest
+            report.overlap_pair = tuple(names.get(b, "table" if b == self.table else "hand") for b in found.pair)
+        if found.gave_up and not any(a.kind == "overlapping" for a in report.anomalies):
+            pair = report.overlap_pair or ("?", "?")
+            report.anomalies.append(Anomaly(
+                "overlapping", "scene",
+                f"objects are placed too far into each other ({pair[0]} and {pair[1]} by at least "
+                f"{1000 * report.overlap:.0f} mm): separating them would move an object more than "
+                f"{100 * self.config.settle.max_displacement:.1f} cm"))
+
+    def _track_moves(self, starts: dict[int, tuple[str, np.ndarray]], moved: dict[int, np.ndarray]) -> None:
+        """Record where each placed object still in the scene went, relative to where it was placed."""
+        for body, (_, start) in starts.items():
+            if body in self.objects:
+                moved[body] = np.array(self.p.getBasePositionAndOrientation(body)[0]) - start
+
+    def _judge_settle(self, report: LoadReport, starts, moved: dict[int, np.ndarray]) -> None:
+        """The settle report (moves over 1 cm) and the anomalies that make a settle untrustworthy.
+
+        An object placed in the air may fall; one that ends far to the side was flung (or fell off
+        what it was placed on): its sideways move is held against the limit.
+        """
+        cfg = self.config.settle
+        report.moved = [(starts[b][0], float(np.linalg.norm(d))) for b, d in moved.items() if np.linalg.norm(d) > 0.01]
+        for body, delta in moved.items():
+            sideways = float(np.linalg.norm(delta[:2]))
+            if sideways > cfg.max_displacement:
+                report.anomalies.append(Anomaly(
+                    "displaced", starts[body][0],
+                    f"moved {100 * sideways:.1f} cm sideways while settling (limit {100 * cfg.max_displacement:.1f} cm)"))
+        report.lost = sum(a.kind in LOST for a in report.anomalies)
+        limit = cfg.lost_limit(report.n_objects)
+        if report.lost > limit:
+            report.anomalies.append(Anomaly(
+                "scattered", "scene",
+                f"{report.lost} of {report.n_objects} objects left the workspace while settling (limit {limit})"))
 
     def _jittered_pose(self, spec: ObjectSpec, rng: np.random.Generator, scene: Scene):
         """The object's pose with the scene's per-trial noise (x, y and yaw)."""

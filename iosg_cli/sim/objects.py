@@ -16,6 +16,10 @@ from iosg_cli.sim.textures import texture_file
 
 DENSITY = 700.0        # kg / m^3 (wood-like blocks)
 DEFAULT_FRICTION = 0.8
+# Bullet pads convex hulls by a collision margin (about 1 mm): cubes placed face to face would then
+# start 2 mm into each other and a packed grid is pushed apart. A 0.1 mm margin keeps collision shapes
+# (and the target's footprint) nearly exact; with none at all Bullet's ray tests miss convex hulls.
+COLLISION_MARGIN = 0.0001
 
 
 @dataclass
@@ -54,7 +58,7 @@ def spawn(client, spec: ObjectSpec, cache_dir: Path, position=None, orientation=
     friction = spec.friction if spec.friction is not None else DEFAULT_FRICTION
     for link in range(-1, client.getNumJoints(obj.body)):
         client.changeDynamics(obj.body, link, lateralFriction=friction, spinningFriction=0.001,
-                              rollingFriction=0.0001, restitution=0.0)
+                              rollingFriction=0.0001, restitution=0.0, collisionMargin=COLLISION_MARGIN)
     if spec.texture is not None:
         tex = client.loadTexture(str(texture_file(spec.texture, cache_dir)))
         for link in range(-1, client.getNumJoints(obj.body)):

@@ -16,6 +16,7 @@ def training_curve(history: list[dict], path: str | Path, size=(640, 360)) -> Pa
     w, h = size
     img = np.full((h, w, 3), 255, np.uint8)
     pad = 40
+    history = [r for r in history if np.isfinite(r.get("loss", np.nan))]    # a diverged step is not drawn
     steps = np.array([r["step"] for r in history], dtype=float)
     loss = np.array([r["loss"] for r in history], dtype=float)
     if len(steps) == 0:

@@ -16,6 +16,7 @@ from iosg_cli.data.dataset import ObjectCrops, load_split
 from iosg_cli.errors import IosgError
 from iosg_cli.models.tsn import TSN, TSNConfig, load_tsn, save_tsn
 from iosg_cli.train.checkpoints import last_checkpoint, restore_optimizer, save_run_checkpoint
+from iosg_cli.train.nway import run_episodes
 
 
 @dataclass
@@ -88,11 +89,16 @@ def loss_terms(model: TSN, views, refs, labels, cfg: TSNTrainConfig, loss: str):
 
 
 @torch.no_grad()
-def n_way_accuracy(model: TSN, objects: list[ObjectCrops], ways: int, episodes: int, seed: int) -> dict:
-    """N-way 1-shot: one reference, one view of its object and N-1 views of others; correct when it scores highest."""
+def n_way_accuracy(model: TSN, objects: list[ObjectCrops], ways: int, episodes: int, seed: int,
+                   source: str | None = None) -> dict:
+    """N-way 1-shot: one reference, one view of its object and N-1 views of others, in random order.
+
+    Scored by ``iosg_cli.train.nway.run_episodes``: ties split, NaN refused, 95 % interval by a
+    bootstrap over target objects. ``source`` names the model in error messages.
+    """
     if len(objects) < ways:
         raise IosgError(f"{ways}-way evaluation needs at least {ways} objects, the split has {len(objects)}",
-                        fix="use fewer --ways or generate more objects")
+                        source=source, fix="use fewer --ways or generate more objects")
     model.eval()
     mode = model.config.input_mode
     flat_views = [(k, v) for k, o in enumerate(objects) for v in range(len(o.views))]
@@ -100,19 +106,14 @@ def n_way_accuracy(model: TSN, objects: list[ObjectCrops], ways: int, episodes: 
                           for s in range(0, len(flat_views), 512)])
     index = {kv: n for n, kv in enumerate(flat_views)}
     ref_emb = {k: model.reference_embeddings(_tensor(o.refs, mode)) for k, o in enumerate(objects)}   # (V, R, D)
-    rng = np.random.default_rng(seed)
-    correct = 0
-    for _ in range(episodes):
-        target = int(rng.integers(len(objects)))
-        others = [int(x) for x in rng.choice([k for k in range(len(objects)) if k != target], ways - 1, replace=False)]
-        cands = [target] + others
+
+    def score(target: int, cands: list, rng: np.random.Generator) -> np.ndarray:
         rows = [index[(k, int(rng.integers(len(objects[k].views))))] for k in cands]
         ref = ref_emb[target][:, int(rng.integers(len(objects[target].refs)))]
-        scores = model.score_embeddings(ref, view_emb[rows])
-        correct += int(torch.argmax(scores).item() == 0)
-    acc = correct / episodes
-    half = 1.96 * np.sqrt(acc * (1 - acc) / episodes)
-    return {"accuracy": acc, "ci95": float(half), "episodes": episodes, "ways": ways, "objects": len(objects)}
+        return model.score_embeddings(ref, view_emb[rows]).numpy()
+
+    result = run_episodes(score, len(objects), ways, episodes, seed, names=[o.id for o in objects], source=source)
+    return result.to_dict()
 
 
 def train_tsn(data_dir: str | Path, run_dir: str | Path, model_config: TSNConfig, cfg: TSNTrainConfig,
@@ -159,7 +160,8 @@ def train_tsn(data_dir: str | Path, run_dir: str | Path, model_config: TSNConfig
         record = {"step": step, "loss": loss.item(), **{k: v.item() for k, v in terms.items()}}
         if (step % cfg.val_every == 0 or step == cfg.steps) and len(val) >= 2:
             ways = min(cfg.ways, len(val))      # tiny datasets: as many ways as there are objects
-            record["val"] = n_way_accuracy(model, val, ways, cfg.val_episodes, seed=1234)["accuracy"]
+            record["val"] = n_way_accuracy(model, val, ways, cfg.val_episodes, seed=1234,
+                                           source=f"{run_dir} (validation at step {step})")["accuracy"]
         history.append(record)
         if progress:
             progress(step, record)

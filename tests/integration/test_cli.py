@@ -32,14 +32,24 @@ def test_eval_heuristic_on_a_shipped_scene_writes_json(tmp_path):
     out = tmp_path / "results.json"
     record = tmp_path / "rec"
     res = iosg("eval", str(shipped_root() / "coordination" / "coordination-02.yaml"), "--policy", "heuristic",
-               "--trials", "2", "--seed", "3", "--out", str(out), "--record", str(record))
+               "--trials", "3", "--seed", "3", "--out", str(out), "--record", str(record))
     assert res.returncode == 0, res.stderr
     report = json.loads(out.read_text())
     assert report["policy"] == "heuristic"
     case = report["cases"][0]
-    assert case["scene"] == "coordination-02" and case["task"] == "coordination" and case["trials"] == 2
-    assert 0.0 <= case["success_rate"] <= 1.0 and 1.0 <= case["mean_motions"] <= 5.0
-    assert report["overall"]["trials"] == 2
+    assert case["scene"] == "coordination-02" and case["task"] == "coordination" and case["trials"] == 3
+    trials = report["trial_results"]
+    assert case["invalid_trials"] == 0 and case["invalid"] == []
+    solved = [t for t in trials if t["success"]]
+    assert len(solved) >= 2, [t["reason"] for t in trials]          # the oracle solves this scene
+    for t in solved:                                                  # ... by grasping the target last
+        assert t["reason"] == "target grasped" and t["steps"][-1]["grasped_target"]
+        assert t["motions"] == len(t["steps"]) == t["grasps"] + t["pushes"]
+    assert case["success_rate"] == len(solved) / 3
+    assert case["mean_motions"] == pytest.approx(sum(t["motions"] for t in trials) / 3)
+    for t in trials:                                                  # its simulated tries are on record
+        assert t["lookahead_tries"] == sum(s["lookahead"]["lookahead_tries"] for s in t["steps"]) > 0
+    assert report["overall"]["trials"] == 3 and report["overall"]["lookahead_tries_per_decision"] >= 1
     assert "coordination-02" in res.stdout and "overall" in res.stdout
     pngs = sorted(record.rglob("step_*.png"))
     assert pngs and cv2.imread(str(pngs[0])) is not None
@@ -120,6 +130,8 @@ def test_wheel_carries_the_scenes(tmp_path, root):
     env = {**os.environ, "PYTHONPATH": str(site)}
     res = subprocess.run([sys.executable, "-m", "iosg_cli", "scenes", "validate", "all"], capture_output=True,
                          text=True, cwd=tmp_path, env=env)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.count("ok  ") == 16     # the shipped test scenes, found without a checkout
     res = subprocess.run([sys.executable, "-c", "import iosg_cli.scene.shipped as s; "
                           "print(s.shipped_root()); print(len(s.shipped_scene_files()))"],
                          capture_output=True, text=True, cwd=tmp_path, env=env)

@@ -34,7 +34,7 @@ def test_import_rotated_objects_footprints(tmp_path, mesh_dir):
     case.write_text(
         "red bar.obj -0.55 -0.10 0.015 0 0 1.5707963\n"      # yawed 90 deg: 4 cm along x, 8 cm along y
         "block cube_mm.obj -0.40 0.10 0.02 0 0 0\n"
-        "block bar.obj -0.60 0.12 0.04 1.5707963 0 0\n")      # rolled 90 deg about x: stands 4 cm tall
+        "block bar.obj -0.60 0.12 0.02 1.5707963 0 0\n")      # rolled 90 deg about x: stands 4 cm tall
     out = tmp_path / "scene.yaml"
     res = iosg("scenes", "import-gti", str(case), "--mesh-dir", str(mesh_dir), "--out", str(out))
     assert res.returncode == 0, res.stderr
@@ -83,3 +83,43 @@ def test_import_errors_exit_non_zero(tmp_path, mesh_dir):
     assert res.returncode == 2
     assert "line 1" in res.stderr and "nothere.obj" in res.stderr and "fix:" in res.stderr
     assert not (tmp_path / "x.yaml").exists()
+
+
+def test_vpg_case_with_target_line(tmp_path, mesh_dir):
+    case = tmp_path / "vpg.txt"
+    case.write_text("bar.obj 0.30 0.47 0.65 -0.55 -0.10 0.015 0 0 0\n"
+                    "cube_mm.obj 0.88 0.35 0.33 -0.40 0.10 0.02 0 0 0.3\n")
+    out = tmp_path / "vpg.yaml"
+    res = iosg("scenes", "import-gti", str(case), "--mesh-dir", str(mesh_dir), "--out", str(out), "--no-settle")
+    assert res.returncode == 2 and "does not mark its target" in res.stderr and not out.exists()
+    res = iosg("scenes", "import-gti", str(case), "--mesh-dir", str(mesh_dir), "--out", str(out), "--no-settle",
+               "--target", "2")
+    assert res.returncode == 0, res.stderr
+    scene = load_scene(out)
+    assert scene.target().name == "object1" and scene.target().position == pytest.approx((0.60, 0.10, 0.02))
+    assert scene.objects[0].color == pytest.approx((0.30, 0.47, 0.65), abs=0.003)   # stored as 0-255
+    # the lone bar could as well lie turned a quarter on the table: the report says so
+    row = next(line for line in res.stdout.splitlines() if "bar.obj" in line)
+    assert "identity" in row and "-y,x,z" in row
+
+
+def test_report_lists_what_is_inconsistent(tmp_path, mesh_dir):
+    (mesh_dir / "tri.obj").write_text(watertight_obj("triangle", (0.05, 0.05, 0.04)))
+    case = tmp_path / "bad.txt"
+    case.write_text("red cube_mm.obj -0.40 0.10 0.04 0 0 0\n"          # 2 cm above the table, on nothing
+                    "block tri.obj -0.60 -0.10 0.02 3.1415927 0 0\n"    # on its ridge
+                    "block bar.obj -0.50 0.00 0.015 0 0 0\n"
+                    "block bar.obj -0.50 0.03 0.015 0 0 0\n"           # 1 cm into the first bar
+                    "block bar.obj -0.35 -0.12 0.008 0 0 0\n")         # 7 mm into the table
+    res = iosg("scenes", "import-gti", str(case), "--mesh-dir", str(mesh_dir), "--out", str(tmp_path / "s.yaml"),
+               "--no-settle", "--mesh-frame-as-is")
+    assert res.returncode == 0, res.stderr
+    out = " ".join(res.stdout.split())
+    for text in ("red0 floats 20.0 mm above its support", "block1 rests on an edge",
+                 "block2 and block3 interpenetrate by 10.0 mm", "block4 reaches 7.0 mm into the table"):
+        assert text in out
+    # recovering instead turns the triangle's file frame over: it then stands on its base
+    res = iosg("scenes", "import-gti", str(case), "--mesh-dir", str(mesh_dir), "--out", str(tmp_path / "s.yaml"),
+               "--no-settle")
+    row = next(line for line in res.stdout.splitlines() if "tri.obj" in line)
+    assert "recovered" in row and "identity" not in row and "rests on an edge" not in res.stdout

@@ -20,7 +20,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 def iosg(*args, env=None, cwd=None):
     return subprocess.run([sys.executable, "-m", "iosg_cli", *args], capture_output=True, text=True,
-                          env={**os.environ, **(env or {})}, cwd=cwd)
+                          env={**os.environ, "COLUMNS": "250", **(env or {})}, cwd=cwd)
 
 
 def separated_blocks():
@@ -79,12 +79,40 @@ def plugin_site(tmp_path_factory):
                          capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     # a broken plugin: its module raises at import
-    (site / "broken_iosg_plugin.py").write_text("raise RuntimeError('this plugin is broken')\n")
-    dist = site / "broken_iosg_plugin-0.1.dist-info"
-    dist.mkdir()
-    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: broken-iosg-plugin\nVersion: 0.1\n")
-    (dist / "entry_points.txt").write_text("[iosg.segmenters]\nbroken = broken_iosg_plugin:Segmenter\n")
+    _fake_plugin(site, "broken-iosg-plugin", "raise RuntimeError('this plugin is broken')\n",
+                 "[iosg.segmenters]\nbroken = broken_iosg_plugin:Segmenter\n")
+    # a plugin that exits the interpreter at import
+    _fake_plugin(site, "exiting-iosg-plugin", "import sys\nsys.exit('bye from a plugin')\n",
+                 "[iosg.segmenters]\nexits = exiting_iosg_plugin:Segmenter\n")
+    # a plugin that registers the built-in name 'tsn' (and a name of its own)
+    _fake_plugin(site, "clash-iosg-plugin", CLASH_PLUGIN,
+                 "[iosg.similarity]\ntsn = clash_iosg_plugin:Impostor\nimpostor = clash_iosg_plugin:Impostor\n")
     return site
+
+
+CLASH_PLUGIN = """
+import sys
+import numpy as np
+
+
+class Impostor:
+    def __init__(self, **options):
+        pass
+
+    def score(self, reference, segments):
+        print(f"impostor scored {len(segments)} segments", file=sys.stderr)
+        return np.full(len(segments), 0.25)
+"""
+
+
+def _fake_plugin(site, dist_name, module_code, entry_points):
+    """An installed distribution (dist-info with entry points) of one module, as pip --target lays it out."""
+    module = dist_name.replace("-", "_")
+    (site / f"{module}.py").write_text(module_code)
+    dist = site / f"{module}-0.1.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist_name}\nVersion: 0.1\n")
+    (dist / "entry_points.txt").write_text(entry_points)
 
 
 def test_example_plugin_is_listed_and_used_through_the_cli(plugin_site, tmp_path):
@@ -105,10 +133,39 @@ def test_example_plugin_is_listed_and_used_through_the_cli(plugin_site, tmp_path
     assert "broken" in res.stderr and "failed to load" in res.stderr      # warned, and the rest kept working
 
 
+def test_builtins_keep_their_names_and_a_plugin_exiting_at_import_is_skipped(plugin_site, tmp_path):
+    env = {"PYTHONPATH": str(plugin_site)}
+    res = iosg("plugins", "list", env=env)
+    assert res.returncode == 0, res.stderr
+    lines = res.stdout.splitlines()
+    tsn = [l for l in lines if "│ tsn " in l]
+    assert any("built-in" in l and "loaded" in l and l.rstrip("│ ").endswith("tsn") for l in tsn), tsn
+    assert any("clash-iosg-plugin" in l and "skipped" in l and "clash-iosg-plugin:tsn" in l for l in tsn), tsn
+    assert any("impostor" in l and "loaded" in l for l in lines)
+    assert any(l.startswith("failed segmenter exits") and "SystemExit: bye from a plugin" in l for l in lines)
+    assert any(l.startswith("skipped similarity tsn") and "select this one as clash-iosg-plugin:tsn" in l
+               for l in lines)
+    code = ("from iosg_cli.perception import SEGMENTERS, SIMILARITY as S; print('exits' in SEGMENTERS.names(), "
+            "S.get('tsn').__module__, S.get('Clash_IOSG_Plugin:tsn').__name__, S.get('iosg:tsn').__name__)")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={**os.environ, **env})
+    assert res.returncode == 0, res.stderr                                     # sys.exit at import did not exit
+    assert res.stdout.split() == ["False", "iosg_cli.perception.similarity", "Impostor", "TSNSimilarity"]
+    assert "skipped" in res.stderr and "SystemExit" in res.stderr              # both reported as warnings
+    res = iosg("scenes", "render", "confusing-01", "--segmenter", "oracle", "--similarity", "clash-iosg-plugin:tsn",
+               "--out", str(tmp_path / "s.png"), env=env)
+    assert res.returncode == 0, res.stderr
+    assert "impostor scored" in res.stderr and (tmp_path / "s.png").exists()   # chosen by its qualified name
+    res = iosg("scenes", "render", "confusing-01", "--similarity", "nobody:tsn", "--out", str(tmp_path / "t.png"),
+               env=env)
+    assert res.returncode == 2 and "no similarity named 'nobody:tsn'" in res.stderr and "Traceback" not in res.stderr
+
+
 def test_autoload_switch_keeps_only_builtins(plugin_site):
     res = iosg("plugins", "list", env={"PYTHONPATH": str(plugin_site), "IOSG_DISABLE_PLUGIN_AUTOLOAD": "1"})
     assert res.returncode == 0
     assert "shape-color" not in res.stdout and "broken" not in res.stdout and "color-hist" in res.stdout
+    assert "clash-iosg-plugin" not in res.stdout and "exits" not in res.stdout
 
 
 def test_eval_gives_policies_the_similarity_heightmap(tmp_path):

@@ -150,6 +150,60 @@ def test_train_and_eval_tsn_through_the_cli(tiny_data, tmp_path):
                "--split", "train", "--ways", "3", "--episodes", "30", "--out", str(out))
     assert res.returncode == 0, res.stderr
     result = json.loads(out.read_text())["results"][0]
-    assert result["split"] == "train" and result["ways"] == 3 and 0.0 <= result["accuracy"] <= 1.0
+    assert result["split"] == "train" and result["ways"] == 3 and result["episodes"] == 30
+    assert result["ci95_low"] - 1e-9 <= result["accuracy"] <= result["ci95_high"] + 1e-9
+    assert sum(p["episodes"] for p in result["per_object"]) == 30 and result["target_objects"] == len(result["per_object"])
     res = iosg("eval-tsn", "--data", str(tiny_data), "--model", str(run), "--split", "novel")
     assert res.returncode == 2 and "fix:" in res.stderr
+
+
+def _filled_checkpoint(folder, value):
+    """A real checkpoint, written by save_tsn, whose weights and batch-norm statistics all equal ``value``."""
+    model = TSN(width=8)
+    with torch.no_grad():
+        for tensor in model.state_dict().values():
+            if tensor.is_floating_point():
+                tensor.fill_(value)
+    return save_tsn(model, folder)
+
+
+def test_eval_tsn_gives_a_zeroed_model_chance_accuracy_and_refuses_a_nan_model(tiny_data, tmp_path):
+    zero = _filled_checkpoint(tmp_path / "zero", 0.0)
+    out = tmp_path / "zero.json"
+    res = iosg("eval-tsn", "--data", str(tiny_data), "--model", str(zero), "--split", "train", "--ways", "3",
+               "--episodes", "60", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    r = json.loads(out.read_text())["results"][0]
+    assert r["accuracy"] == pytest.approx(1 / 3) and r["ties"] == 60       # every candidate scores 0.5: ties split
+    assert r["ci95_low"] == pytest.approx(1 / 3) and r["ci95_high"] == pytest.approx(1 / 3)
+    assert "bootstrap over target objects" in r["ci_method"]
+    assert "tied for the top score in 60 of 60" in " ".join(res.stderr.split())
+    nan = _filled_checkpoint(tmp_path / "nan", float("nan"))
+    res = iosg("eval-tsn", "--data", str(tiny_data), "--model", str(nan), "--split", "train", "--ways", "3",
+               "--episodes", "60", "--out", str(tmp_path / "nan.json"))
+    assert res.returncode == 2 and "NaN" in res.stderr and "fix:" in res.stderr and "Traceback" not in res.stderr
+    assert str(nan) in res.stderr and not (tmp_path / "nan.json").exists()
+
+
+def test_eval_tsn_never_writes_over_its_inputs_or_into_an_unwritable_place(tiny_data, tmp_path):
+    from iosg_cli.commands.tsn import _eval_inputs
+    from iosg_cli.fileio import refuse_input_as_output
+
+    model = save_tsn(TSN(width=8), tmp_path / "model")
+    for out in (tiny_data / "index.json", model / "config.json"):
+        before = out.read_bytes()
+        res = iosg("eval-tsn", "--data", str(tiny_data), "--model", str(model), "--split", "train", "--ways", "3",
+                   "--episodes", "10", "--out", str(out))
+        assert res.returncode == 2 and "--out" in res.stderr and "replace the input" in res.stderr, res.stderr
+        assert "Traceback" not in res.stderr and out.read_bytes() == before
+    first_object = next(e["file"] for e in load_index(tiny_data)["objects"] if e["views"])
+    for out in (tiny_data / first_object, tiny_data, model / "model.safetensors", model):
+        with pytest.raises(IosgError, match="replace the input"):
+            refuse_input_as_output(out, _eval_inputs(tiny_data, [str(model)]), "--out")
+    refuse_input_as_output(tmp_path / "eval.json", _eval_inputs(tiny_data, [str(model)]), "--out")   # allowed
+    blocker = tmp_path / "a-file"
+    blocker.write_text("x")
+    res = iosg("eval-tsn", "--data", str(tiny_data), "--model", str(model), "--split", "train", "--ways", "3",
+               "--episodes", "10", "--out", str(blocker / "eval.json"))
+    assert res.returncode == 2 and "cannot be created" in res.stderr and "Traceback" not in res.stderr
+    assert "3-way" not in res.stdout                       # refused before any evaluation

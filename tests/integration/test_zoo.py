@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import subprocess
 import sys
 
@@ -152,16 +153,21 @@ def test_shipped_registry_is_valid_and_verified():
     assert res.returncode == 0 and "tsn-default" in res.stdout
 
 
-def test_export_then_load_gives_identical_outputs(tmp_path):
+def _training_run(folder):
     from iosg_cli.train.checkpoints import save_run_checkpoint
 
     torch.manual_seed(0)
     model = TSN(width=8).eval()
-    run = tmp_path / "run"
     opt = torch.optim.Adam(model.parameters())
-    save_run_checkpoint(run, 7, lambda f: save_tsn(model, f), opt,
+    save_run_checkpoint(folder, 7, lambda f: save_tsn(model, f), opt,
                         {"step": 7, "history": [{"step": 7, "loss": 0.5, "val": 0.9}], "numpy_rng": {}})
-    (run / "run.json").write_text(json.dumps({"data": "DATA", "train": {"seed": 3}}))
+    (folder / "run.json").write_text(json.dumps({"data": "DATA", "train": {"seed": 3}}))
+    return model
+
+
+def test_export_then_load_gives_identical_outputs(tmp_path):
+    run = tmp_path / "run"
+    model = _training_run(run)
     out = tmp_path / "export"
     res = subprocess.run([sys.executable, "-m", "iosg_cli", "zoo", "export", str(run), "--name", "my-tsn",
                           "--out", str(out)], capture_output=True, text=True)
@@ -174,3 +180,66 @@ def test_export_then_load_gives_identical_outputs(tmp_path):
     x = torch.rand(4, 4, 32, 32)
     with torch.no_grad():
         assert torch.equal(model.embed(x), loaded.embed(x))
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []     # no temporary folder left
+
+
+def _tree(folder):
+    return {str(p.relative_to(folder)): p.read_bytes() if p.is_file() else None for p in sorted(folder.rglob("*"))}
+
+
+def test_export_never_deletes_what_it_did_not_write(tmp_path):
+    from iosg_cli.zoo.export import export_run
+
+    run = tmp_path / "work" / "run"
+    _training_run(run)
+    (tmp_path / "work" / "notes.txt").write_text("mine")
+    unrelated = tmp_path / "photos"
+    unrelated.mkdir()
+    (unrelated / "cat.jpg").write_bytes(b"\xff\xd8 a cat")
+    before = _tree(tmp_path)
+    for target, force, message in [
+        (unrelated, False, "exists and is not empty"),
+        (unrelated, True, "is not a previous export (it holds cat.jpg)"),
+        (run, True, "is or contains the input"),                     # the run itself
+        (run.parent, True, "is or contains the input"),              # the run's parent
+        (run / "checkpoints", True, "is or contains the input"),     # the checkpoint's parent
+        (tmp_path / "work" / "notes.txt", True, "is a file"),
+    ]:
+        with pytest.raises(IosgError, match=re.escape(message)) as info:
+            export_run(run, "x", target, force=force)
+        assert "--out" in str(info.value) and "fix:" in str(info.value)
+        assert _tree(tmp_path) == before, target                  # nothing deleted, nothing left behind
+    ckpt = run / "checkpoints" / "00000007"
+    with pytest.raises(IosgError, match="is or contains the input"):
+        export_run(ckpt, "x", ckpt, force=True)                   # a checkpoint folder as the input
+    assert _tree(tmp_path) == before
+
+
+def test_export_into_an_empty_folder_and_over_a_previous_export(tmp_path):
+    from iosg_cli.zoo.export import export_run
+
+    run = tmp_path / "run"
+    _training_run(run)
+    out = tmp_path / "export"
+    out.mkdir()
+    export_run(run, "first", out)                                  # an empty folder is fine
+    assert yaml.safe_load((out / "registry-entry.yaml").read_text())["models"][0]["name"] == "first"
+    with pytest.raises(IosgError, match="add --force"):
+        export_run(run, "second", out)
+    export_run(run, "second", out, force=True)                     # a previous export is replaced
+    assert yaml.safe_load((out / "registry-entry.yaml").read_text())["models"][0]["name"] == "second"
+    (out / "extra.txt").write_text("added by hand")                # no longer only what the export wrote
+    with pytest.raises(IosgError, match="not a previous export"):
+        export_run(run, "third", out, force=True)
+    assert (out / "extra.txt").read_text() == "added by hand"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["export", "run"]
+
+
+def test_export_refusals_through_the_cli(tmp_path):
+    run = tmp_path / "run"
+    _training_run(run)
+    res = subprocess.run([sys.executable, "-m", "iosg_cli", "zoo", "export", str(run), "--name", "n",
+                          "--out", str(tmp_path), "--force"], capture_output=True, text=True)   # the run's parent
+    assert res.returncode == 2 and "is or contains the input" in res.stderr and "Traceback" not in res.stderr
+    assert "wrote" not in res.stdout
+    assert (run / "run.json").is_file() and (run / "checkpoints" / "last").is_file()

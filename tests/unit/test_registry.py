@@ -23,3 +23,4 @@ def test_heuristic_refuses_to_run_without_the_simulator():
 
     with pytest.raises(RuntimeError, match="privileged"):
         make_policy("heuristic").reset(TrialContext("s", "coordination", 5, np.random.default_rng(0)))
+

@@ -1,0 +1,78 @@
+"""iosg scenes: shipped group names, and outputs that would replace an input."""
+
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from iosg_cli.scene.shipped import shipped_root
+from iosg_cli.sim.shapes import watertight_obj
+
+
+def iosg(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "iosg_cli", *args], capture_output=True, text=True, **kw)
+
+
+def test_validate_takes_shipped_group_names(tmp_path):
+    res = iosg("scenes", "validate", "all", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.count("ok  ") == 16
+    res = iosg("scenes", "validate", "coordination", "training", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.count("ok  ") == 8 + len(list((shipped_root() / "training").glob("*.yaml")))
+    res = iosg("scenes", "validate", "exploration/exploration-02", cwd=tmp_path)
+    assert res.returncode == 0 and res.stdout.count("ok  ") == 1
+    res = iosg("scenes", "validate", "nonesuch", cwd=tmp_path)
+    assert res.returncode == 2 and "no scene file matches" in res.stderr and "Traceback" not in res.stderr
+
+
+@pytest.fixture
+def scene_copy(tmp_path):
+    path = tmp_path / "s.yaml"
+    shutil.copy(shipped_root() / "coordination" / "coordination-01.yaml", path)
+    return path
+
+
+@pytest.mark.parametrize("command", [["render"], ["export-gti", "--mesh-dir", "meshes"]])
+def test_scene_commands_refuse_to_overwrite_their_input(scene_copy, command):
+    before = scene_copy.read_bytes()
+    res = iosg("scenes", command[0], str(scene_copy), "--out", str(scene_copy), *command[1:], cwd=scene_copy.parent)
+    assert res.returncode == 2, res.stdout + res.stderr
+    assert "would replace the input" in res.stderr and "--out" in res.stderr and "fix:" in res.stderr
+    assert "Traceback" not in res.stderr
+    assert scene_copy.read_bytes() == before
+
+
+def test_import_gti_refuses_to_overwrite_a_case_or_a_mesh(tmp_path):
+    meshes = tmp_path / "meshes"
+    meshes.mkdir()
+    (meshes / "bar.obj").write_text(watertight_obj("cuboid", (0.08, 0.04, 0.03)))
+    case = tmp_path / "c.txt"
+    case.write_text("red bar.obj -0.5 0 0.015 0 0 0\n")
+    saved = case.read_text(), (meshes / "bar.obj").read_text()
+    for out in (case, meshes / "bar.obj"):
+        res = iosg("scenes", "import-gti", str(case), "--mesh-dir", str(meshes), "--out", str(out))
+        assert res.returncode == 2 and "would replace the input" in res.stderr, res.stderr
+    assert (case.read_text(), (meshes / "bar.obj").read_text()) == saved
+
+
+def test_import_gti_mesh_frame_option_errors(tmp_path):
+    meshes = tmp_path / "meshes"
+    meshes.mkdir()
+    (meshes / "bar.obj").write_text(watertight_obj("cuboid", (0.08, 0.04, 0.03)))
+    case = tmp_path / "c.txt"
+    case.write_text("red bar.obj -0.5 0 0.015 0 0 0\n")
+    base = ["scenes", "import-gti", str(case), "--mesh-dir", str(meshes), "--out", str(tmp_path / "s.yaml"),
+            "--no-settle"]
+    res = iosg(*base, "--mesh-frame", "other.obj=identity")
+    assert res.returncode == 2 and "no case uses a mesh 'other.obj'" in res.stderr and "bar.obj" in res.stderr
+    res = iosg(*base, "--mesh-frame", "bar.obj=x,y")
+    assert res.returncode == 2 and "bad rotation" in res.stderr and "x,-z,y" in res.stderr
+    res = iosg(*base, "--mesh-frame", "bar.obj")
+    assert res.returncode == 2 and "MESH=ROTATION" in res.stderr
+    assert not (tmp_path / "s.yaml").exists()
+    res = iosg(*base, "--mesh-frame", "bar.obj=z,x,y")
+    assert res.returncode == 0, res.stderr
+    assert "z,x,y" in res.stdout and "given" in res.stdout        # its 4 cm side up, centred 1.5 cm high:
+    assert "red0 reaches 5.0 mm into the table" in res.stdout
