@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import tempfile
@@ -15,10 +16,10 @@ def _default_file_mode(path: Path) -> int:
     """The existing file's mode, else 0666 less the process umask."""
     if path.exists():
         return path.stat().st_mode & 0o7777
-    return 0o666 & ~_umask()
+    return 0o666 & ~current_umask()
 
 
-def _umask() -> int:
+def current_umask() -> int:
     """The process umask, read without changing it where the system allows (Linux)."""
     try:
         for line in Path("/proc/self/status").read_text().splitlines():
@@ -31,11 +32,16 @@ def _umask() -> int:
     return umask
 
 
+def _temporary_beside(path: Path, folder: Path) -> tuple[int, str]:
+    """A new temporary file in ``folder`` named after ``path`` (as long as the one an atomic write uses)."""
+    return tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=".tmp")
+
+
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary file and a rename."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    fd, tmp = _temporary_beside(path, path.parent)
     try:
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
@@ -64,8 +70,25 @@ def _json_default(value: Any):
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
+def _json_default_as_text(value: Any):
+    try:
+        return _json_default(value)
+    except TypeError:
+        return f"<{type(value).__name__}: {value!r}>"
+
+
+def json_text(payload: Any, unknown_as_text: bool = False) -> str:
+    """``payload`` as indented JSON (numpy values and paths included).
+
+    A value JSON cannot express raises TypeError (ValueError for a circular reference), or with
+    ``unknown_as_text`` is written as the text ``<type: repr>``.
+    """
+    default = _json_default_as_text if unknown_as_text else _json_default
+    return json.dumps(payload, indent=2, default=default) + "\n"
+
+
 def atomic_write_json(path: str | Path, payload: Any) -> Path:
-    return atomic_write_text(path, json.dumps(payload, indent=2, default=_json_default) + "\n")
+    return atomic_write_text(path, json_text(payload))
 
 
 def write_png(path: str | Path, image: np.ndarray) -> Path:
@@ -115,6 +138,18 @@ def check_output_file(path: str | Path, option: str = "--out") -> Path:
     from iosg_cli.errors import IosgError
 
     path = Path(path).expanduser()
+    try:
+        _check_output_file(path, option)
+    except OSError as exc:                         # e.g. a name too long for the file system
+        fix = ("choose a shorter file name" if exc.errno == errno.ENAMETOOLONG
+               else "choose a writable location for the output")
+        raise IosgError(f"cannot write {path} ({exc.strerror or exc})", source=option, fix=fix) from None
+    return path
+
+
+def _check_output_file(path: Path, option: str) -> None:
+    from iosg_cli.errors import IosgError
+
     if path.is_dir():
         raise IosgError(f"{path} is a folder, not a file", source=option, fix="give a file name for the output")
     parent = path.parent.resolve()
@@ -124,13 +159,10 @@ def check_output_file(path: str | Path, option: str = "--out") -> Path:
     if not probe.is_dir():
         raise IosgError(f"{probe} is a file, so {parent} cannot be created", source=option,
                         fix="choose an output path whose folders can be created")
-    try:   # a real probe: as root, os.access says yes even for /proc
-        fd, tmp = tempfile.mkstemp(dir=probe, prefix=".iosg-write-check.", suffix=".tmp")
-        os.close(fd)
-        os.unlink(tmp)
-    except OSError as exc:
-        raise IosgError(f"cannot write in {probe} ({exc.strerror or exc})", source=option,
-                        fix="choose a writable location for the output") from None
+    # a real probe, named like the write's temporary file (so a name too long shows): as root, os.access says
+    # yes even for /proc
+    fd, tmp = _temporary_beside(path, probe)
+    os.close(fd)
+    os.unlink(tmp)
     if path.exists() and not os.access(path, os.W_OK):
         raise IosgError(f"{path} is not writable", source=option, fix="choose a writable output file")
-    return path

@@ -16,17 +16,10 @@ from iosg_cli.errors import IosgError
 
 def expand_scenes(scenes: list[str]) -> list[Path]:
     """Paths, folders, globs, or shipped names ('coordination', 'all'); nothing means all shipped test scenes."""
-    from iosg_cli.scene.loader import find_scene_files, load_scene
-    from iosg_cli.scene.shipped import resolve_shipped
+    from iosg_cli.scene.loader import load_scene
+    from iosg_cli.scene.shipped import scene_files
 
-    files: list[Path] = []
-    for item in scenes or ["all"]:
-        if not Path(item).exists() and not any(c in item for c in "*?["):
-            shipped = resolve_shipped(item)
-            if shipped:
-                files.extend(shipped)
-                continue
-        files.extend(find_scene_files([item]))
+    files = scene_files(scenes or ["all"])
     if not files:
         raise IosgError("no scenes to run", fix="give scene files, folders, globs or a shipped group such as 'coordination'")
     for f in files:
@@ -50,6 +43,7 @@ def eval_command(
     model: Optional[str] = typer.Option(None, "--model", help="Checkpoint for --similarity tsn: a folder or zoo:NAME."),
 ):
     """Run a policy on scenes, N trials each, with the paper's protocol; print a table and write JSON."""
+    from iosg_cli.evaluation.inputs import similarity_model_inputs
     from iosg_cli.evaluation.report import write_report
     from iosg_cli.evaluation.runner import EvalConfig, EvaluationInterrupted, run_evaluation, summarise
     from iosg_cli.fileio import check_output_file, refuse_input_as_output
@@ -63,19 +57,20 @@ def eval_command(
 
         SIMILARITY.get(similarity)
         SEGMENTERS.get(segmenter)
-    if model:
-        from iosg_cli.models.checkpoint import load_checkpoint
-        from iosg_cli.models.tsn import TSN
-
-        load_checkpoint(model, "tsn", TSN)     # resolve (and pull) once, before the workers start
     files = expand_scenes(scenes)
-    refuse_input_as_output(out, files, "--out")        # every check before the first trial
+    # every check before the first trial (and before a model is downloaded)
+    refuse_input_as_output(out, [*files, *similarity_model_inputs(similarity, model)], "--out")
     check_output_file(out, "--out")
     if record is not None:
         if record.exists() and not record.is_dir():
             raise IosgError(f"{record} is a file, not a folder", source="--record",
                             fix="give a folder for the step pictures")
         check_output_file(record / "step_00.png", "--record")
+    if model:
+        from iosg_cli.models.checkpoint import load_checkpoint
+        from iosg_cli.models.tsn import TSN
+
+        load_checkpoint(model, "tsn", TSN)     # resolve (and pull) once, before the workers start
     config = EvalConfig(policy=policy, trials=trials, seed=seed, workers=workers,
                         record_dir=str(record) if record else None, max_motions=max_motions,
                         similarity=similarity, segmenter=segmenter, model=model)
@@ -85,7 +80,7 @@ def eval_command(
             results = run_evaluation(files, config, progress=lambda r: bar.advance(task))
     except (KeyboardInterrupt, EvaluationInterrupted) as exc:
         name = "SIGINT" if isinstance(exc, KeyboardInterrupt) else signal.Signals(exc.signum).name
-        err_console.print(f"[red]interrupted[/] by {name}: the workers were stopped and no results were written",
+        err_console.print(f"[red]interrupted[/] by {name}: the workers were stopped and no report was written",
                           highlight=False)
         raise typer.Exit(130 if isinstance(exc, KeyboardInterrupt) else 128 + exc.signum)
     report = summarise(results, config)

@@ -112,7 +112,8 @@ def import_gti(cases: List[Path] = typer.Argument(..., help="GTI / VPG test case
                target: Optional[str] = typer.Option(None, "--target", help="Target line number (or colour in GTI "
                                                                             "cases) when no single object is coloured; "
                                                                             "VPG cases need the line number."),
-               mesh_scale: float = typer.Option(1.0, "--mesh-scale", help="Extra scale for the meshes."),
+               mesh_scale: float = typer.Option(1.0, "--mesh-scale", min=1e-4, max=100.0,
+                                                help="Extra scale for the meshes (0.0001 to 100)."),
                mesh_frame: List[str] = typer.Option([], "--mesh-frame", metavar="MESH=ROTATION",
                                                     help="Use this rotation for a mesh file instead of recovering "
                                                          "it (repeatable), e.g. 3.obj=x,-z,y or 3.obj=identity."),
@@ -120,10 +121,10 @@ def import_gti(cases: List[Path] = typer.Argument(..., help="GTI / VPG test case
                                                                             "(P = identity) unless --mesh-frame "
                                                                             "names it."),
                settle: bool = typer.Option(True, "--settle/--no-settle", help="Settle in pybullet and report moves.")):
-    from iosg_cli.fileio import atomic_write_text, check_output_file, refuse_input_as_output
+    from iosg_cli.fileio import check_output_file, refuse_input_as_output
     from iosg_cli.scene.gti_import import (ImportOptions, find_case_files, import_gti_cases, mesh_files,
-                                           output_paths, parse_gti_case)
-    from iosg_cli.scene.loader import dump_scene, load_scene
+                                           output_paths, parse_gti_case, write_scene_files)
+    from iosg_cli.scene.loader import load_scene
 
     files = find_case_files(cases)
     parsed = [parse_gti_case(f) for f in files]
@@ -146,8 +147,8 @@ def import_gti(cases: List[Path] = typer.Argument(..., help="GTI / VPG test case
         console.print(table)
     else:
         console.print("consistent: every object rests on the table or another object, no interpenetration")
-    for scene, path in zip(result.scenes, outputs):
-        atomic_write_text(path, dump_scene(scene))
+    write_scene_files(result.texts, outputs)     # all scenes passed the loader's checks in memory
+    for path in outputs:
         loaded = load_scene(path)
         console.print(f"wrote {path} ({len(loaded.objects)} objects, target {loaded.target().name}, task {task})")
         if settle:

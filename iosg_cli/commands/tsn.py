@@ -52,28 +52,6 @@ def train_tsn_command(
     training_curve(result["history"], run / "training_curve.png")
 
 
-def _eval_inputs(data: Path, models: list) -> list[Path]:
-    """Every file eval-tsn reads: the dataset's index and object files, and the model folders' files."""
-    from iosg_cli.data.dataset import load_index
-
-    inputs = [data, data / "index.json"]
-    try:
-        inputs += [data / e["file"] for e in load_index(data).get("objects", []) if e.get("file")]
-    except Exception:          # an unreadable index is reported by the evaluation itself
-        pass
-    for name in models:
-        if str(name).startswith("zoo:"):
-            from iosg_cli.zoo.resolve import resolve_model
-
-            folder = resolve_model(name)
-        else:
-            folder = Path(name)
-        inputs.append(folder)
-        if folder.is_dir():
-            inputs += [p for p in folder.rglob("*") if p.is_file()]
-    return inputs
-
-
 def _interval(r: dict) -> str:
     return f"{100 * r['ci95_low']:.1f}-{100 * r['ci95_high']:.1f}"
 
@@ -91,17 +69,20 @@ def eval_tsn_command(
     """N-way 1-shot accuracy of one or more TSNs on dataset splits, with a 95 % interval from a bootstrap over
     target objects; candidates in random order, ties split; table + JSON."""
     from iosg_cli.data.dataset import load_split
+    from iosg_cli.evaluation.inputs import tsn_eval_inputs
     from iosg_cli.fileio import atomic_write_json, check_output_file, refuse_input_as_output
+    from iosg_cli.models.checkpoint import default_model
     from iosg_cli.models.tsn import load_tsn
     from iosg_cli.train.nway import CI_METHOD
     from iosg_cli.train.tsn import n_way_accuracy
 
-    refuse_input_as_output(out, _eval_inputs(data, models), "--out")
+    names = list(models) or [default_model("tsn")]
+    refuse_input_as_output(out, tsn_eval_inputs(data, names), "--out")
     check_output_file(out, "--out")
     rows = []
     loaded = {s: load_split(data, s) for s in splits}
-    for name in models or [None]:
-        label = str(name or "zoo:tsn-default")
+    for name in names:
+        label = str(name)
         model = load_tsn(name)
         c = model.config
         for split, objs in loaded.items():
@@ -140,19 +121,27 @@ def tsn_ablation_command(
     out: Path = typer.Option(Path("tsn_ablation.json"), "--out", "-o"),
 ):
     """The paper's Table II in one command: train every input / loss variant (resumably), then evaluate them all."""
+    from iosg_cli.errors import IosgError
+    from iosg_cli.evaluation.inputs import tsn_eval_inputs
+    from iosg_cli.fileio import check_output_file, refuse_input_as_output
     from iosg_cli.train.tsn import TSNTrainConfig, config_from_options, train_tsn
 
-    runs = []
+    runs = [out_dir / f"{mode}-{loss}" for mode, loss in ABLATIONS]
+    refuse_input_as_output(out, tsn_eval_inputs(data, [out_dir, *runs]), "--out")   # before any training
+    check_output_file(out, "--out")
+    for run in runs:
+        if out.resolve().is_relative_to(run.resolve()):
+            raise IosgError(f"the output would be inside the run folder {run}, which training writes",
+                            source="--out", fix="choose a path outside the variants' run folders")
     with progress_bar() as bar:
         task = bar.add_task("ablation runs", total=len(ABLATIONS) * steps)
-        for k, (mode, loss) in enumerate(ABLATIONS):
-            run = out_dir / f"{mode}-{loss}"
+        for k, ((mode, loss), run) in enumerate(zip(ABLATIONS, runs)):
             train_tsn(data, run, config_from_options(input_mode=mode, loss=loss),
                       TSNTrainConfig(steps=steps, seed=seed, checkpoint_every=max(1, steps // 4),
                                      val_every=max(1, steps // 4)),
                       progress=lambda step, rec, k=k: bar.update(task, completed=k * steps + step))
-            runs.append(str(run))
-    eval_tsn_command(data=data, models=runs, splits=splits, ways=ways, episodes=episodes, seed=seed, out=out)
+    eval_tsn_command(data=data, models=[str(run) for run in runs], splits=splits, ways=ways, episodes=episodes,
+                     seed=seed, out=out)
     import json
 
     from iosg_cli.fileio import atomic_write_json

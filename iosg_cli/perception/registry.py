@@ -5,10 +5,11 @@ names a factory (a class or a function) that takes keyword options and
 returns a backend. iosg registers its own built-ins the same way in its
 pyproject. ``IOSG_DISABLE_PLUGIN_AUTOLOAD=1`` loads only iosg's own entries.
 
-Built-ins are registered first and keep their names. A plugin whose name is
-already taken is reported and skipped (not even imported); it can still be
-chosen by its qualified name ``DISTRIBUTION:NAME`` (e.g. ``my-plugin:tsn``),
-which names any entry, built-in or plugin, unambiguously. A plugin that fails
+Built-ins are registered first and keep their names, even one that fails to
+load (iosg's own entry names are reserved before anything is imported). A
+plugin whose name is already taken is reported and skipped (not even
+imported); it can still be chosen by its qualified name ``DISTRIBUTION:NAME``
+(e.g. ``my-plugin:tsn``), which names any entry, built-in or plugin, unambiguously. A plugin that fails
 to import (any exception, ``sys.exit`` included; only KeyboardInterrupt
 propagates) is reported with a warning and skipped.
 """
@@ -104,14 +105,15 @@ class PluginRegistry(Registry):
             if own_only and dist != OWN_DISTRIBUTION:
                 continue
             found.append((dist != OWN_DISTRIBUTION, ep.name, canonical(dist), dist, ep))
+        own = {ep.name for plugin, _, _, _, ep in found if not plugin}     # reserved even if one fails to load
         for plugin, _, _, dist, ep in sorted(found, key=lambda f: f[:3]):     # built-ins first
             record = PluginRecord(self.kind, ep.name, ep.value, dist, False)
             self.records.append(record)
             self._entries[record.qualified] = ep
-            if ep.name in self._factories:
+            if plugin and (ep.name in own or ep.name in self._factories):
+                owner = self._origins.get(ep.name, "built-in (which failed to load)")
                 record.status = "skipped"
-                record.error = (f"the name is taken by {self._origins[ep.name]}; "
-                                f"select this one as {record.qualified}")
+                record.error = f"the name is taken by {owner}; select this one as {record.qualified}"
                 warnings.warn(f"{self.kind} plugin {ep.name!r} from {dist} skipped: {record.error}",
                               PluginWarning, stacklevel=2)
                 continue
@@ -138,6 +140,11 @@ class PluginRegistry(Registry):
         self.load()
         if ":" in name:
             return self._get_qualified(name)
+        failed = [r for r in self.records if r.name == name and r.status == "failed"]
+        if name not in self._factories and failed:
+            raise IosgError(f"{self.kind} {name!r} ({failed[0].value}, from {failed[0].distribution}) failed to "
+                            f"load: {failed[0].error}", source=f"--{self.kind}",
+                            fix="fix or reinstall what provides it, or choose another backend")
         return super().get(name)
 
     def _get_qualified(self, name: str):

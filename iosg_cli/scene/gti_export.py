@@ -17,9 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from iosg_cli.errors import SceneError
-from iosg_cli.fileio import atomic_write_text
 from iosg_cli.scene.colors import PALETTE
-from iosg_cli.scene.gti_import import X_OFFSET
+from iosg_cli.scene.gti_import import X_OFFSET, write_all
 from iosg_cli.scene.mesh_frames import AxisRotation, axis_rotations
 from iosg_cli.scene.schema import Scene
 from iosg_cli.sim.shapes import DEFAULT_SIZES, watertight_obj
@@ -65,27 +64,30 @@ def export_gti_case(scene: Scene, case_file: Path, mesh_dir: Path, frame_seed: i
     """Write ``scene`` (project blocks only) as a GTI case and its meshes into ``mesh_dir``.
 
     A mesh file already in ``mesh_dir`` is reused when it is the same; one with other content is an error.
+    Every object is checked and every text built before the first file is written; if a write fails, the
+    files this call created are removed again.
     """
     import pybullet as pb
 
-    lines = []
-    mesh_dir.mkdir(parents=True, exist_ok=True)
+    lines, meshes = [], {}
+    mesh_dir, case_file = Path(mesh_dir), Path(case_file)
     for k, obj in enumerate(scene.objects):
         if not obj.shape:
             raise SceneError("only project blocks can be exported to the GTI format", source=str(scene.source),
                              field=f"objects[{k}]", fix="use 'shape:' objects")
         size = tuple(s * obj.scale for s in (obj.size or DEFAULT_SIZES[obj.shape]))
         name = _mesh_name(obj.shape, size)
-        text = watertight_obj(obj.shape, size)
-        if frame_seed is not None:
-            text = _rotated_obj(text, file_rotation(name, frame_seed).matrix)
-        target = mesh_dir / name
-        if not target.exists():
-            atomic_write_text(target, text)
-        elif target.read_text(encoding="utf-8", errors="replace") != text:
-            raise SceneError(f"{target} exists with other content", source="--mesh-dir",
-                             fix="export into an empty mesh folder (or the one of an earlier export with the same "
-                                 "settings)")
+        if name not in meshes:
+            text = watertight_obj(obj.shape, size)
+            if frame_seed is not None:
+                text = _rotated_obj(text, file_rotation(name, frame_seed).matrix)
+            target = mesh_dir / name
+            if target.exists() and (not target.is_file()
+                                    or target.read_text(encoding="utf-8", errors="replace") != text):
+                raise SceneError(f"{target} exists with other content", source="--mesh-dir",
+                                 fix="export into an empty mesh folder (or the one of an earlier export with the "
+                                     "same settings)")
+            meshes[name] = text
         if obj.target:
             rgb = tuple(int(round(c * 255)) for c in (obj.color or (1.0, 0.0, 0.0)))
             label = next((n for n, v in PALETTE.items() if v == rgb and n != "block"), "red")
@@ -95,7 +97,10 @@ def export_gti_case(scene: Scene, case_file: Path, mesh_dir: Path, frame_seed: i
         a, b, c = quaternion_to_euler_xyz(quat)
         x, y, z = obj.position
         lines.append(f"{label} {name} {x - X_OFFSET:.6f} {y:.6f} {z:.6f} {a:.6f} {b:.6f} {c:.6f}")
-    return atomic_write_text(case_file, "\n".join(lines) + "\n")
+    writes = [(mesh_dir / name, text) for name, text in meshes.items() if not (mesh_dir / name).exists()]
+    writes.append((case_file, "\n".join(lines) + "\n"))
+    write_all(writes)
+    return case_file
 
 
 def settled_copy(scene: Scene) -> Scene:

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -38,8 +39,10 @@ from iosg_cli.scene.mesh_frames import (
     recover_frames,
 )
 from iosg_cli.scene.schema import ObjectSpec, Scene, TASKS
+from iosg_cli.types import Workspace
 
 X_OFFSET = 1.0
+MESH_SCALE_RANGE = (1e-4, 100.0)     # the scene schema's range for an object's 'scale'
 GTI_COLUMNS = "LABEL MESH x y z a b c"
 VPG_COLUMNS = "MESH r g b x y z a b c"
 
@@ -169,6 +172,7 @@ class GtiImport:
     scenes: list[Scene]
     frames: FrameResult
     mesh_files: list[Path]
+    texts: list[str] = field(default_factory=list)    # each scene's YAML, checked by the scene loader
 
 
 def mesh_files(cases: list[GtiCase], mesh_dir: str | Path) -> list[Path]:
@@ -224,70 +228,180 @@ def output_paths(cases: list[Path], out: Path) -> list[Path]:
     return outputs
 
 
+def _mesh_key(path: Path, scale: float) -> str:
+    """One mesh file at one scale: the unit that gets one frame rotation (``MeshShape.key``)."""
+    return f"{Path(path).resolve()}@{scale}"
+
+
 def _given_frames(entries, cases: list[GtiCase], mesh_dir: Path, scale: float) -> dict[str, AxisRotation]:
-    names: dict[str, set[str]] = {}
+    """``MESH=ROTATION`` entries by mesh key; a name matching several files, or two rotations for one, is an error.
+
+    MESH is matched first as a path (as the cases write it, from the mesh folder), then as a bare file name.
+    """
+    written: dict[str, set[str]] = {}
     for case in cases:
         for o in case.objects:
-            key = f"{(mesh_dir / o.mesh).resolve()}@{scale}"
-            names.setdefault(key, set()).update({o.mesh, Path(o.mesh).name})
-    given = {}
+            written.setdefault(_mesh_key(mesh_dir / o.mesh, scale), set()).add(o.mesh)
+    given: dict[str, AxisRotation] = {}
+    source: dict[str, str] = {}
     for entry in entries:
         mesh, sep, rotation = entry.rpartition("=")
-        if not sep or not mesh.strip():
+        mesh = mesh.strip()
+        if not sep or not mesh:
             raise IosgError(f"bad value {entry!r}", source="--mesh-frame",
                             fix="write MESH=ROTATION, e.g. --mesh-frame 3.obj=x,-z,y")
-        keys = [k for k, n in names.items() if mesh.strip() in n]
+        keys = [k for k in written if k == _mesh_key(mesh_dir / mesh, scale)]
         if not keys:
-            known = sorted({min(n, key=len) for n in names.values()})
-            raise IosgError(f"no case uses a mesh {mesh.strip()!r}", source="--mesh-frame",
+            keys = [k for k, names in written.items() if mesh in {Path(n).name for n in names}]
+        if not keys:
+            known = sorted(min(n, key=len) for n in written.values())
+            raise IosgError(f"no case uses a mesh {mesh!r}", source="--mesh-frame",
                             fix=f"name one of the meshes the cases use: {', '.join(known)}")
-        for key in keys:
-            given[key] = parse_rotation(rotation, "--mesh-frame")
+        if len(keys) > 1:
+            files = sorted(min(written[k], key=len) for k in keys)
+            raise IosgError(f"{mesh!r} names {len(keys)} different mesh files: {', '.join(files)}",
+                            source="--mesh-frame",
+                            fix=f"write the mesh with its folder as the cases do, e.g. --mesh-frame {files[0]}=...")
+        key, rot = keys[0], parse_rotation(rotation, "--mesh-frame")
+        if key in given and given[key] != rot:
+            raise IosgError(f"two rotations for mesh {min(written[key], key=len)}: {source[key]!r} and {entry!r}",
+                            source="--mesh-frame", fix="give each mesh file one --mesh-frame")
+        given[key], source[key] = rot, entry
     return given
+
+
+def check_mesh_scale(scale) -> float:
+    """The extra mesh scale, checked against the scene schema's range before any mesh is prepared."""
+    lo, hi = MESH_SCALE_RANGE
+    if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not math.isfinite(scale) \
+            or not lo <= scale <= hi:
+        raise IosgError(f"mesh scale {scale!r} is not a finite number between {lo:g} and {hi:g}",
+                        source="--mesh-scale", fix="give a factor such as 1 (the default: file units are detected)")
+    return float(scale)
+
+
+def scene_text(scene: Scene, case: GtiCase, out_dir: Path | None = None) -> str:
+    """The scene's YAML, read back with the scene loader's checks; an error names the case file and line."""
+    import yaml
+
+    from iosg_cli.scene.loader import dump_scene, scene_from_dict
+
+    text = dump_scene(scene)
+    base = Path(out_dir).resolve() if out_dir else Path.cwd()
+    data = yaml.safe_load(text)
+    for obj in data.get("objects", []):   # the folder may not exist yet: "out/../meshes" is resolved by hand
+        if isinstance(obj, dict) and isinstance(obj.get("mesh"), str):
+            obj["mesh"] = os.path.normpath(base / obj["mesh"])
+    try:
+        scene_from_dict(data, base / f"{scene.name}.yaml")
+    except SceneError as exc:
+        raise _case_error(exc, case, scene.workspace) from None
+    return text
+
+
+def _case_error(exc: SceneError, case: GtiCase, ws: Workspace) -> SceneError:
+    """A scene loader error said in terms of the case: its file, its line, the case's own coordinates."""
+    found = re.match(r"objects\[(\d+)\](?:\.(\w+))?", exc.field or "")
+    if found is None or int(found.group(1)) >= len(case.objects):
+        return SceneError(exc.message, source=str(case.path), field=exc.field, fix=exc.fix)
+    o, what = case.objects[int(found.group(1))], found.group(2)
+    message, fix = exc.message, exc.fix
+    x, y, _ = o.position
+    if what == "position" and not ws.contains_xy(x + X_OFFSET, y):
+        message = (f"position x {x:g}, y {y:g} is outside the workspace x [{ws.x[0] - X_OFFSET:g}, "
+                   f"{ws.x[1] - X_OFFSET:g}], y [{ws.y[0]:g}, {ws.y[1]:g}]")
+        fix = (f"the case's x and y must lie in the workspace (x in that simulator's frame, {X_OFFSET:g} "
+               "less than ours): move the object or fix the number")
+    elif what and what != "position":
+        message = f"{what}: {message}"
+    return SceneError(message, source=str(case.path), field=f"line {o.line}", fix=fix)
 
 
 def import_gti_cases(cases: list[GtiCase], mesh_dir: str | Path, options: ImportOptions | None = None,
                      out_dirs: list[Path | None] | None = None) -> GtiImport:
     """Convert parsed cases into Scenes, with the mesh frames chosen jointly over all of them.
 
-    Mesh paths in a scene are relative to its ``out_dirs`` entry when given (absolute otherwise).
+    Mesh paths in a scene are relative to its ``out_dirs`` entry when given (absolute otherwise). Every
+    scene is dumped and read back with the scene loader's checks, before any mesh is prepared and again at
+    the end (errors name the case file and line); ``texts`` holds the checked YAML, ready to be written.
     """
     options = options or ImportOptions()
     mesh_dir = Path(mesh_dir)
+    scale = check_mesh_scale(options.mesh_scale)
     if options.task not in TASKS:
         raise SceneError(f"unknown task {options.task!r}", source="--task", fix=f"use one of: {', '.join(TASKS)}")
     files = mesh_files(cases, mesh_dir)
     targets = [choose_target(case, options.target) for case in cases]
-    given = _given_frames(options.mesh_frames, cases, mesh_dir, options.mesh_scale)
-    shapes, placed, keys = {}, [], []
-    for case in cases:
-        keys.append([])
-        for k, o in enumerate(case.objects):
-            path = mesh_dir / o.mesh
-            key = f"{path.resolve()}@{options.mesh_scale}"
+    given = _given_frames(options.mesh_frames, cases, mesh_dir, scale)
+    out_dirs = out_dirs or [None] * len(cases)
+    keys = [[_mesh_key(mesh_dir / o.mesh, scale) for o in case.objects] for case in cases]
+    # every scene passes the loader's checks (the rotations do not change that) before any mesh is prepared
+    identity = FrameResult()
+    for case, target, case_keys, out_dir in zip(cases, targets, keys, out_dirs):
+        scene_text(_scene(case, target, case_keys, identity, mesh_dir, scale, options.task, out_dir), case, out_dir)
+    shapes, placed = {}, []
+    for case, case_keys in zip(cases, keys):
+        for k, (o, key) in enumerate(zip(case.objects, case_keys)):
             if key not in shapes:
-                shapes[key] = load_mesh_shape(path, o.mesh, options.mesh_scale)
+                shapes[key] = load_mesh_shape(mesh_dir / o.mesh, o.mesh, scale)
             x, y, z = o.position
             placed.append(PlacedObject(str(case.path), _object_name(case, o, k), key,
                                        np.array([x + X_OFFSET, y, z]), euler_xyz_matrix(*o.angles)))
-            keys[-1].append(key)
     frames = recover_frames(shapes, placed, given, recover=not options.as_is, config=options.frames)
-    scenes = []
-    out_dirs = out_dirs or [None] * len(cases)
-    for case, target, case_keys, out_dir in zip(cases, targets, keys, out_dirs):
-        specs = []
-        for k, (o, key) in enumerate(zip(case.objects, case_keys)):
-            path = (mesh_dir / o.mesh).resolve()
-            shown = os.path.relpath(path, Path(out_dir).resolve()) if out_dir else str(path)
-            x, y, z = o.position
-            rot = euler_xyz_matrix(*o.angles) @ frames.rotation(key).matrix
-            specs.append(ObjectSpec(name=_object_name(case, o, k), mesh=shown, color=o.color,
-                                    position=(x + X_OFFSET, y, z), quaternion=matrix_to_quaternion(rot),
-                                    scale=options.mesh_scale, target=o is target))
-        variant = "GTI" if case.format == "gti" else "VPG"
-        scenes.append(Scene(name=case.path.stem, task=options.task, objects=specs,
-                            description=f"imported from {case.path.name} ({variant} test-case format)"))
-    return GtiImport(scenes, frames, files)
+    scenes = [_scene(case, target, case_keys, frames, mesh_dir, scale, options.task, out_dir)
+              for case, target, case_keys, out_dir in zip(cases, targets, keys, out_dirs)]
+    texts = [scene_text(scene, case, out_dir) for scene, case, out_dir in zip(scenes, cases, out_dirs)]
+    return GtiImport(scenes, frames, files, texts)
+
+
+def _scene(case: GtiCase, target: GtiObject, keys: list[str], frames: FrameResult, mesh_dir: Path, scale: float,
+           task: str, out_dir: Path | None) -> Scene:
+    """One case as a Scene, each mesh turned by its frame rotation (identity where ``frames`` has none)."""
+    specs = []
+    for k, (o, key) in enumerate(zip(case.objects, keys)):
+        path = (mesh_dir / o.mesh).resolve()
+        shown = os.path.relpath(path, Path(out_dir).resolve()) if out_dir else str(path)
+        x, y, z = o.position
+        turn = frames.rotation(key).matrix if key in frames.choices else np.eye(3)
+        rot = euler_xyz_matrix(*o.angles) @ turn
+        specs.append(ObjectSpec(name=_object_name(case, o, k), mesh=shown, color=o.color,
+                                position=(x + X_OFFSET, y, z), quaternion=matrix_to_quaternion(rot),
+                                scale=scale, target=o is target))
+    variant = "GTI" if case.format == "gti" else "VPG"
+    return Scene(name=case.path.stem, task=task, objects=specs,
+                 description=f"imported from {case.path.name} ({variant} test-case format)")
+
+
+def write_scene_files(texts: list[str], paths: list[Path]) -> list[Path]:
+    """Write each checked scene text to its path (all of them, or none: see ``write_all``)."""
+    write_all(list(zip(map(Path, paths), texts, strict=True)))
+    return [Path(p) for p in paths]
+
+
+def write_all(files: list[tuple[Path, str]]) -> None:
+    """Write text files atomically, one by one; if a write fails, the files and folders this call created go again."""
+    from iosg_cli.fileio import atomic_write_text
+
+    folders: list[Path] = []
+    for path, _ in files:
+        folder = Path(path).absolute().parent
+        while not folder.exists() and folder not in folders:
+            folders.append(folder)
+            folder = folder.parent
+    created: list[Path] = []
+    try:
+        for path, text in files:
+            new = not Path(path).exists()
+            atomic_write_text(path, text)
+            if new:
+                created.append(Path(path))
+    except BaseException:
+        for path in created:
+            path.unlink(missing_ok=True)
+        for folder in sorted(folders, key=lambda f: len(f.parts), reverse=True):
+            if folder.is_dir() and not any(folder.iterdir()):
+                folder.rmdir()
+        raise
 
 
 def _object_name(case: GtiCase, o: GtiObject, k: int) -> str:

@@ -85,7 +85,7 @@ def parse_rotation(text: str, source: str = "--mesh-frame") -> AxisRotation:
     for part in parts:
         sign = -1 if part.startswith("-") else 1
         axis = part.lstrip("+-")
-        if len(part) - len(axis) > 1 or axis not in AXES or not axis:
+        if len(part) - len(axis) > 1 or axis not in tuple(AXES):   # one axis name, not a substring of "xyz"
             rows = None
             break
         row = [0, 0, 0]
@@ -152,6 +152,7 @@ class PlacedObject:
 class FrameConfig:
     table_tolerance: float = 0.004        # lowest point this close to the table rests on it
     support_tolerance: float = 0.004      # gap to a supporting object
+    support_normal: float = 0.7           # a support contact's normal is this vertical (|n_z|): not a side touch
     penetration_tolerance: float = 0.003  # interpenetration allowed (other simulators' margins)
     stability_margin: float = 0.003       # centre of mass inside the footprint on the table by this much
     query_distance: float = 0.02          # farthest contact gap measured
@@ -347,7 +348,8 @@ class _Model:
             self.p.resetBasePositionAndOrientation(self.bodies[i], obj.position.tolist(), quat)
             self.posed[i] = r
 
-    # a pair under rotations: distance (negative: penetration) and the gaps of contacts under each one's middle
+    # a pair under rotations: distance (negative: penetration) and the gaps of the mostly vertical contacts under
+    # each one's middle (a neighbour touched at the side in the lower half does not hold an object up)
     def pair(self, i: int, j: int, ri: int, rj: int) -> tuple[float, float, float]:
         if i > j:
             d, gj, gi = self.pair(j, i, rj, ri)
@@ -362,6 +364,8 @@ class _Model:
             for pt in self.p.getClosestPoints(self.bodies[i], self.bodies[j], self.cfg.query_distance):
                 dist = pt[8] + self.offset
                 d = min(d, dist)
+                if abs(pt[7][2]) <= self.cfg.support_normal:
+                    continue
                 if pt[5][2] <= mid_i:
                     gi = min(gi, max(dist, 0.0))
                 if pt[6][2] <= mid_j:

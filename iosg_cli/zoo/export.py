@@ -17,6 +17,7 @@ from pathlib import Path
 import yaml
 
 from iosg_cli.errors import IosgError
+from iosg_cli.fileio import current_umask
 from iosg_cli.train.checkpoints import last_checkpoint
 from iosg_cli.zoo.resolve import sha256_file
 
@@ -106,9 +107,7 @@ def export_run(run_dir: str | Path, name: str, out: str | Path, license: str = "
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.export-"))   # a new folder of our own
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o777 & ~umask)                   # an ordinary folder once in place, not mkdtemp's 0700
+        os.chmod(tmp, 0o777 & ~current_umask())   # an ordinary folder once in place, not mkdtemp's 0700
     except OSError as exc:
         raise IosgError(f"cannot create {out} ({exc.strerror or exc})", source="--out",
                         fix="choose a writable location for the export") from None

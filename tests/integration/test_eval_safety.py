@@ -13,6 +13,8 @@ import pytest
 from rich.console import Console
 
 from iosg_cli.commands.eval import invalid_lines, results_table
+from iosg_cli.errors import IosgError
+from iosg_cli.evaluation.report import write_report
 from iosg_cli.evaluation.runner import EvalConfig, TrialResult, describe_anomalies, summarise
 from iosg_cli.scene.shipped import shipped_root
 from iosg_cli.sim.env import Anomaly
@@ -52,32 +54,104 @@ def test_unwritable_outputs_are_refused_before_the_first_trial(tmp_path, option,
         assert Path(value).read_text() == "keep me"
 
 
-def test_a_failed_write_prints_the_table_and_keeps_the_results(tmp_path):
-    """The output folder becomes impossible to create while the trials run: the table still prints,
-    the exit code is 2 and the results are saved to a named file instead."""
-    out = tmp_path / "sub" / "r.json"
-    record = tmp_path / "rec"
-    proc = subprocess.Popen([sys.executable, "-m", "iosg_cli", "eval", str(SCENE), "--policy", "random",
-                             "--trials", "1", "--max-motions", "2", "--out", str(out), "--record", str(record)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 60
-    while not list(record.rglob("step_00.png")):          # the output checks have passed
-        assert proc.poll() is None and time.monotonic() < deadline
-        time.sleep(0.05)
-    (tmp_path / "sub").write_text("not a folder")          # now the report cannot be written there
-    stdout, stderr = proc.communicate(timeout=120)
-    assert proc.returncode == 2, stderr
-    assert "coordination-04" in stdout and "overall" in stdout
-    assert "could not write" in stderr and "Traceback" not in stderr
-    saved = re.search(r"saved to (\S+iosg-results-\S+\.json)", stderr.replace("\n", ""))
-    assert saved, stderr
-    kept = Path(saved.group(1))
+def test_scene_arguments_name_each_scene_once_and_are_validated(tmp_path):
+    from iosg_cli.commands.eval import expand_scenes
+    from iosg_cli.scene.shipped import shipped_scene_files
+
+    scene = tmp_path / "s.yaml"
+    scene.write_text(SCENE.read_text())
+    assert expand_scenes([str(scene), str(tmp_path), str(tmp_path / "*.yaml")]) == [scene]
+    assert expand_scenes(["coordination-04", str(SCENE)]) == [SCENE]
+    assert expand_scenes([]) == shipped_scene_files() and len(shipped_scene_files()) >= 16
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(IosgError, match="no scene"):
+        expand_scenes([str(tmp_path / "empty")])
+    (tmp_path / "bad.yaml").write_text("objects: 3\n")
+    with pytest.raises(IosgError) as info:
+        expand_scenes([str(tmp_path)])
+    assert "bad.yaml" in str(info.value)
+
+
+def test_the_model_is_an_input_and_is_fetched_only_after_the_output_checks(tmp_path):
+    """--model's files may not be --out; a zoo model that would need a download is not fetched (here it would
+    fail offline) before --out and --record are checked."""
+    from iosg_cli.models.tsn import TSN, save_tsn
+
+    model = save_tsn(TSN(width=8), tmp_path / "model")
+    before = (model / "config.json").read_bytes()
+    res = iosg("eval", str(SCENE), "--policy", "random", "--trials", "1", "--model", str(model),
+               "--out", str(model / "config.json"))
+    assert res.returncode == 2 and "would replace the input" in res.stderr and "Traceback" not in res.stderr
+    assert (model / "config.json").read_bytes() == before and "overall" not in res.stdout
+    registry = tmp_path / "registry.yaml"
+    registry.write_text("models:\n  - name: far-away\n    kind: tsn\n    description: only on the hub\n"
+                        "    files:\n" + "".join(f"      - {{path: {f}, sha256: {'a' * 64}}}\n"
+                                                for f in ("config.json", "model.safetensors")) +
+                        "    hub: {repo_id: nobody/far-away}\n    license: MIT\n    command: none\n")
+    env = {**os.environ, "IOSG_ZOO_REGISTRY": str(registry), "HF_HUB_OFFLINE": "1",
+           "HF_HUB_CACHE": str(tmp_path / "cache")}
+    for option, value in (("--out", "/proc/x.json"), ("--record", str(registry))):
+        args = ["eval", str(SCENE), "--policy", "random", "--trials", "1", "--model", "zoo:far-away",
+                "--out", str(tmp_path / "r.json"), option, value]
+        res = subprocess.run([sys.executable, "-m", "iosg_cli", *args], capture_output=True, text=True, env=env)
+        assert res.returncode == 2 and option in res.stderr and "HF_HUB_OFFLINE" not in res.stderr, res.stderr
+    res = subprocess.run([sys.executable, "-m", "iosg_cli", "eval", str(SCENE), "--policy", "random", "--trials",
+                          "1", "--model", "zoo:far-away", "--out", str(tmp_path / "r.json")],
+                         capture_output=True, text=True, env=env)
+    assert res.returncode == 2 and "HF_HUB_OFFLINE" in res.stderr              # the fetch comes next
+    assert not (tmp_path / "r.json").exists()
+
+
+def test_the_tsn_backend_without_a_model_protects_the_shipped_default():
+    from iosg_cli.evaluation.inputs import similarity_model_inputs
+    from iosg_cli.zoo.resolve import resolve_model
+
+    shipped = resolve_model("zoo:tsn-default")
+    for similarity in ("tsn", "iosg:tsn"):
+        assert {shipped, shipped / "config.json", shipped / "model.safetensors"} <= set(
+            similarity_model_inputs(similarity, None))
+    assert similarity_model_inputs("color-hist", None) == [] and similarity_model_inputs(None, None) == []
+
+
+def _saved_file(message: str) -> Path:
+    saved = re.search(r"saved to (\S+iosg-results-\S+\.json)", message)
+    assert saved, message
+    return Path(saved.group(1))
+
+
+def test_a_failed_write_keeps_the_results_in_a_new_file(tmp_path):
+    """The report's folder cannot be created (its parent became a file after the checks): the write fails
+    with a clear error and the whole report is saved to a named new file instead."""
+    blocker = tmp_path / "sub"
+    blocker.write_text("not a folder")
+    report = summarise([_trial(0, True), _trial(1, False)], EvalConfig(trials=2))
+    with pytest.raises(IosgError) as info:
+        write_report(report, blocker / "r.json")
+    assert "could not write" in info.value.message and info.value.source == "--out" and info.value.fix
+    kept = _saved_file(info.value.message)
     try:
-        report = json.loads(kept.read_text())
-        assert len(report["trial_results"]) == 1 and report["cases"][0]["scene"] == "coordination-04"
+        assert json.loads(kept.read_text()) == json.loads(json.dumps(report))
     finally:
         kept.unlink()
-    assert (tmp_path / "sub").read_text() == "not a folder"
+    assert blocker.read_text() == "not a folder" and list(tmp_path.iterdir()) == [blocker]
+
+
+def test_a_report_that_is_not_json_is_kept_and_nothing_half_written(tmp_path):
+    """A value JSON cannot express: no traceback, nothing at --out, every other value saved."""
+    report = summarise([_trial(0, True), _trial(1, False)], EvalConfig(trials=2))
+    report["odd"] = {"value": object()}
+    out = tmp_path / "r.json"
+    with pytest.raises(IosgError) as info:
+        write_report(report, out)
+    assert "could not be turned into JSON" in info.value.message and "nothing was written" in info.value.message
+    kept = _saved_file(info.value.message)
+    try:
+        saved = json.loads(kept.read_text())
+    finally:
+        kept.unlink()
+    assert saved["odd"]["value"].startswith("<object: ") and saved["overall"] == report["overall"]
+    assert len(saved["trial_results"]) == 2
+    assert list(tmp_path.iterdir()) == []
 
 
 def _descendants(pid: int) -> set[int]:
@@ -118,7 +192,8 @@ def _ignores_sigint(pid: int) -> bool:
     return bool(mask & (1 << (signal.SIGINT - 1)))
 
 
-@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs /proc to find child processes")
+@pytest.mark.skipif(not list(Path("/proc/self/task").glob("*/children")),
+                    reason="needs /proc/PID/task/TID/children to find child processes")
 @pytest.mark.parametrize("signum, to_group, code", [(signal.SIGTERM, False, 143), (signal.SIGINT, True, 130),
                                                     (signal.SIGKILL, False, -9)])
 def test_a_signal_stops_the_workers_and_writes_nothing(tmp_path, signum, to_group, code):
@@ -158,7 +233,7 @@ def test_a_signal_stops_the_workers_and_writes_nothing(tmp_path, signum, to_grou
         assert proc.returncode == code, stderr
         assert "Traceback" not in stderr
         if signum != signal.SIGKILL:
-            assert "interrupted" in stderr and "no results were written" in stderr
+            assert "interrupted" in stderr and "no report was written" in stderr
         assert list(run.iterdir()) == []                     # no --out, no temporary file
     finally:                                                # a failing run leaves nothing behind either
         for pid in [*(c for c in children if _alive(c)), proc.pid]:

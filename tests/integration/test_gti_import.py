@@ -123,3 +123,16 @@ def test_report_lists_what_is_inconsistent(tmp_path, mesh_dir):
                "--no-settle")
     row = next(line for line in res.stdout.splitlines() if "tri.obj" in line)
     assert "recovered" in row and "identity" not in row and "rests on an edge" not in res.stdout
+
+
+def test_a_side_touch_is_no_support(tmp_path, mesh_dir):
+    case = tmp_path / "side.txt"
+    case.write_text("block bar.obj -0.50 0.00 0.015 0 0 0\n"           # lying on the table, 3 cm high
+                    "red cube_mm.obj -0.44 0.00 0.04 0 0 0\n"          # 2 cm up, its side against the bar's end
+                    "block cube_mm.obj -0.50 0.00 0.05 0 0 0\n")       # on top of the bar: supported
+    res = iosg("scenes", "import-gti", str(case), "--mesh-dir", str(mesh_dir), "--out", str(tmp_path / "s.yaml"),
+               "--no-settle", "--mesh-frame-as-is")
+    assert res.returncode == 0, res.stderr
+    out = " ".join(res.stdout.split())
+    assert "red1 floats 20.0 mm above its support" in out
+    assert "block2 floats" not in out and "interpenetrate" not in out

@@ -210,3 +210,39 @@ def test_shipped_tsn_picks_the_target_among_distractors(tmp_path):
     assert hits >= 3, f"the TSN ranked the target first in {hits} of {len(names)} confusing cases"
     res = iosg("scenes", "render", "confusing-01", "--similarity", "tsn", "--out", str(tmp_path / "s.png"))
     assert res.returncode == 0, res.stderr
+
+
+def test_a_builtin_that_fails_to_load_keeps_its_name_from_plugins(plugin_site, tmp_path):
+    """iosg's own entry names are reserved before anything is imported. A broken install (installed metadata
+    whose 'tsn' names a module that is missing) makes the built-in fail; the plugin registering 'tsn' is
+    still skipped, and asking for 'tsn' says the built-in failed instead of running the plugin."""
+    from importlib import metadata
+
+    real = metadata.distribution("iosg").read_text("entry_points.txt")
+    line = "tsn = iosg_cli.perception.similarity:TSNSimilarity"
+    assert line in real
+    dist = tmp_path / "site" / "iosg-0.1.0.dist-info"          # found before the real one on the path
+    dist.mkdir(parents=True)
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: iosg\nVersion: 0.1.0\n")
+    (dist / "entry_points.txt").write_text(real.replace(line, "tsn = iosg_cli.perception.missing_module:TSN"))
+    env = {"PYTHONPATH": os.pathsep.join([str(tmp_path / "site"), str(plugin_site)])}
+    res = iosg("plugins", "list", env=env, cwd=tmp_path)       # not the checkout: its metadata would come first
+    assert res.returncode == 0, res.stderr
+    lines = res.stdout.splitlines()
+    assert any(l.startswith("failed similarity tsn") and "missing_module" in l for l in lines), res.stdout
+    assert any(l.startswith("skipped similarity tsn") and "built-in (which failed to load)" in l
+               and "clash-iosg-plugin:tsn" in l for l in lines), res.stdout
+    code = ("from iosg_cli.errors import IosgError\nfrom iosg_cli.perception import SIMILARITY as S\n"
+            "print(S.get('clash-iosg-plugin:tsn').__name__)\ntry:\n    S.get('tsn')\nexcept IosgError as e:\n"
+            "    print('refused:', e)\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path,
+                         env={**os.environ, **env})
+    assert res.returncode == 0, res.stderr
+    first, refused = res.stdout.split("\n", 1)
+    assert first == "Impostor"                                  # still selectable by its qualified name
+    assert refused.startswith("refused: --similarity: similarity 'tsn'") and "failed to load" in refused, refused
+    assert "missing_module" in refused
+    res = iosg("scenes", "render", "confusing-01", "--segmenter", "oracle", "--similarity", "tsn",
+               "--out", str(tmp_path / "s.png"), env=env, cwd=tmp_path)
+    assert res.returncode == 2 and "failed to load" in res.stderr and "Traceback" not in res.stderr
+    assert "impostor scored" not in res.stderr and not (tmp_path / "s.png").exists()

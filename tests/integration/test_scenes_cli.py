@@ -76,3 +76,56 @@ def test_import_gti_mesh_frame_option_errors(tmp_path):
     assert res.returncode == 0, res.stderr
     assert "z,x,y" in res.stdout and "given" in res.stdout        # its 4 cm side up, centred 1.5 cm high:
     assert "red0 reaches 5.0 mm into the table" in res.stdout
+
+
+@pytest.fixture
+def bar_meshes(tmp_path):
+    meshes = tmp_path / "meshes"
+    meshes.mkdir()
+    (meshes / "bar.obj").write_text(watertight_obj("cuboid", (0.08, 0.04, 0.03)))
+    return meshes
+
+
+def test_import_gti_writes_no_scene_until_every_case_is_valid(tmp_path, bar_meshes):
+    cases = tmp_path / "cases"
+    cases.mkdir()
+    (cases / "a.txt").write_text("red bar.obj -0.5 0 0.015 0 0 0\n")
+    (cases / "b.txt").write_text("block bar.obj -0.5 0.1 0.015 0 0 0\nred bar.obj 3.5 0 0.015 0 0 0\n")
+    (cases / "c.txt").write_text("red bar.obj -0.5 0 -5 0 0 0\n")
+    out = tmp_path / "scenes"
+    res = iosg("scenes", "import-gti", str(cases), "--mesh-dir", str(bar_meshes), "--out", str(out), "--no-settle")
+    assert res.returncode == 2, res.stdout + res.stderr
+    assert f"{cases / 'b.txt'}: line 2: position x 3.5, y 0 is outside the workspace" in res.stderr
+    assert ".yaml" not in res.stderr and "Traceback" not in res.stderr and "fix:" in res.stderr
+    assert not out.exists()
+    res = iosg("scenes", "import-gti", str(cases / "c.txt"), "--mesh-dir", str(bar_meshes),
+               "--out", str(tmp_path / "c.yaml"), "--no-settle")
+    assert res.returncode == 2 and "c.txt: line 1: height z = -5.0 is outside" in res.stderr, res.stderr
+    assert not (tmp_path / "c.yaml").exists()
+    (cases / "b.txt").write_text("block bar.obj -0.5 0.1 0.015 0 0 0\nred bar.obj -0.5 0 0.015 0 0 0\n")
+    (cases / "c.txt").unlink()
+    res = iosg("scenes", "import-gti", str(cases), "--mesh-dir", str(bar_meshes), "--out", str(out), "--no-settle")
+    assert res.returncode == 0, res.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["a.yaml", "b.yaml"] and f"wrote {out / 'b.yaml'}" in res.stdout
+
+
+@pytest.mark.parametrize("scale", ["-1", "0", "nan", "1000"])
+def test_import_gti_rejects_a_mesh_scale_out_of_range(tmp_path, bar_meshes, scale):
+    case = tmp_path / "c.txt"
+    case.write_text("red bar.obj -0.5 0 0.015 0 0 0\n")
+    out = tmp_path / "s.yaml"
+    res = iosg("scenes", "import-gti", str(case), "--mesh-dir", str(bar_meshes), "--out", str(out),
+               f"--mesh-scale={scale}", "--no-settle")
+    assert res.returncode == 2, (res.returncode, res.stderr[-2000:])      # not 134: coacd's assertion aborts
+    assert "--mesh-scale" in res.stderr and "Traceback" not in res.stderr
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["c.txt", "meshes"]
+
+
+def test_import_gti_reports_conflicting_mesh_frames(tmp_path, bar_meshes):
+    case = tmp_path / "c.txt"
+    case.write_text("red bar.obj -0.5 0 0.015 0 0 0\n")
+    res = iosg("scenes", "import-gti", str(case), "--mesh-dir", str(bar_meshes), "--out", str(tmp_path / "s.yaml"),
+               "--mesh-frame", "bar.obj=z,x,y", "--mesh-frame", "bar.obj=identity", "--no-settle")
+    assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
+    assert "--mesh-frame: two rotations for mesh bar.obj: 'bar.obj=z,x,y' and 'bar.obj=identity'" in res.stderr
+    assert "fix: give each mesh file one --mesh-frame" in res.stderr and not (tmp_path / "s.yaml").exists()

@@ -186,7 +186,7 @@ def test_eval_tsn_gives_a_zeroed_model_chance_accuracy_and_refuses_a_nan_model(t
 
 
 def test_eval_tsn_never_writes_over_its_inputs_or_into_an_unwritable_place(tiny_data, tmp_path):
-    from iosg_cli.commands.tsn import _eval_inputs
+    from iosg_cli.evaluation.inputs import tsn_eval_inputs
     from iosg_cli.fileio import refuse_input_as_output
 
     model = save_tsn(TSN(width=8), tmp_path / "model")
@@ -199,11 +199,51 @@ def test_eval_tsn_never_writes_over_its_inputs_or_into_an_unwritable_place(tiny_
     first_object = next(e["file"] for e in load_index(tiny_data)["objects"] if e["views"])
     for out in (tiny_data / first_object, tiny_data, model / "model.safetensors", model):
         with pytest.raises(IosgError, match="replace the input"):
-            refuse_input_as_output(out, _eval_inputs(tiny_data, [str(model)]), "--out")
-    refuse_input_as_output(tmp_path / "eval.json", _eval_inputs(tiny_data, [str(model)]), "--out")   # allowed
+            refuse_input_as_output(out, tsn_eval_inputs(tiny_data, [str(model)]), "--out")
+    refuse_input_as_output(tmp_path / "eval.json", tsn_eval_inputs(tiny_data, [str(model)]), "--out")   # allowed
     blocker = tmp_path / "a-file"
     blocker.write_text("x")
     res = iosg("eval-tsn", "--data", str(tiny_data), "--model", str(model), "--split", "train", "--ways", "3",
                "--episodes", "10", "--out", str(blocker / "eval.json"))
     assert res.returncode == 2 and "cannot be created" in res.stderr and "Traceback" not in res.stderr
     assert "3-way" not in res.stdout                       # refused before any evaluation
+
+
+def test_eval_tsn_without_model_protects_the_shipped_default(tmp_path):
+    """No --model means the shipped zoo:tsn-default: its files are inputs too. The dataset is missing, so even
+    a broken check could not reach the point of writing: only the refusal is checked."""
+    from iosg_cli.evaluation.inputs import tsn_eval_inputs
+    from iosg_cli.fileio import refuse_input_as_output
+    from iosg_cli.zoo.resolve import resolve_model
+
+    shipped = resolve_model("zoo:tsn-default")
+    for target in (shipped / "config.json", shipped / "model.safetensors", shipped):
+        with pytest.raises(IosgError, match="replace the input"):
+            refuse_input_as_output(target, tsn_eval_inputs(tmp_path, []), "--out")
+    config = shipped / "config.json"
+    before = config.read_bytes()
+    res = iosg("eval-tsn", "--data", str(tmp_path / "no-data"), "--out", str(config))
+    assert res.returncode == 2 and "--out" in res.stderr and "replace the input" in res.stderr, res.stderr
+    assert "config.json" in res.stderr and config.read_bytes() == before and "Traceback" not in res.stderr
+
+
+def test_tsn_ablation_checks_its_output_before_training(tmp_path):
+    from iosg_cli.commands.tsn import tsn_ablation_command
+
+    data = tmp_path / "data"
+    data.mkdir()
+    (data / "index.json").write_text("{}")
+    blocker = tmp_path / "a-file"
+    blocker.write_text("x")
+    runs = tmp_path / "runs"
+    res = iosg("tsn-ablation", "--data", str(data), "--out-dir", str(runs), "--steps", "1",
+               "--out", str(blocker / "t.json"))
+    assert res.returncode == 2 and "--out" in res.stderr and "cannot be created" in res.stderr, res.stderr
+    assert "Traceback" not in res.stderr and not runs.exists()              # nothing trained, nothing made
+    for out, message in ((data / "index.json", "replace the input"), (runs, "replace the input"),
+                         (runs / "rgb-both" / "t.json", "inside the run folder")):
+        with pytest.raises(IosgError, match=message):
+            tsn_ablation_command(data=data, out_dir=runs, steps=1, splits=["test"], ways=2, episodes=10, seed=0,
+                                 out=out)
+        assert not runs.exists()
+    assert (data / "index.json").read_text() == "{}" and blocker.read_text() == "x"

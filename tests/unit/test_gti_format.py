@@ -1,13 +1,16 @@
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pybullet as pb
 import pytest
 
 from iosg_cli.errors import IosgError, SceneError
-from iosg_cli.scene.gti_export import quaternion_to_euler_xyz
-from iosg_cli.scene.gti_import import (euler_xyz_to_quaternion, find_case_files, gti_scene, output_paths,
-                                        parse_gti_case)
+from iosg_cli.scene.gti_export import export_gti_case, quaternion_to_euler_xyz
+from iosg_cli.scene.gti_import import (ImportOptions, euler_xyz_to_quaternion, find_case_files, gti_scene,
+                                        import_gti_cases, output_paths, parse_gti_case, write_scene_files)
+from iosg_cli.scene.schema import ObjectSpec, Scene
 from iosg_cli.scene.mesh_frames import axis_rotations, distinct_rotations, matrix_to_quaternion, parse_rotation
 from iosg_cli.sim.shapes import watertight_obj
 
@@ -85,7 +88,9 @@ def test_rotation_syntax():
     assert r.matrix @ v == pytest.approx([1.0, -3.0, 2.0])     # v' = (v_x, -v_z, v_y)
     assert parse_rotation(" +X, -Z, +Y ") == r and parse_rotation("identity").is_identity
     for bad, message in (("x,y,-z", "mirror"), ("x,x,y", "bad rotation"), ("x,y", "bad rotation"),
-                         ("a,b,c", "bad rotation"), ("--x,y,z", "bad rotation")):
+                         ("a,b,c", "bad rotation"), ("--x,y,z", "bad rotation"),
+                         ("xy,y,z", "bad rotation"), ("xyz,y,z", "bad rotation"), ("x,yz,z", "bad rotation"),
+                         ("x,y,,z", "bad rotation"), ("x,-,z", "bad rotation")):
         with pytest.raises(IosgError, match=message) as info:
             parse_rotation(bad)
         assert info.value.source == "--mesh-frame" and info.value.fix
@@ -164,3 +169,96 @@ def test_case_files_and_output_paths(tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(IosgError, match="no .txt test case"):
         find_case_files([tmp_path / "empty"])
+
+
+@pytest.fixture
+def cube_dir(tmp_path):
+    meshes = tmp_path / "meshes"
+    meshes.mkdir()
+    (meshes / "0.obj").write_text(watertight_obj("cube", (0.04, 0.04, 0.04)))
+    return meshes
+
+
+def test_scene_errors_name_the_case_line_in_the_case_frame(tmp_path, cube_dir):
+    case = tmp_path / "case.txt"
+    case.write_text("block 0.obj -0.5 0 0.02 0 0 0\nred 0.obj 3.5 0 0.02 0 0 0\n")
+    with pytest.raises(SceneError, match=r"x 3.5, y 0 is outside the workspace x \[-0.724, -0.276\]") as info:
+        gti_scene(case, cube_dir)
+    assert (info.value.source, info.value.field) == (str(case), "line 2") and "frame" in info.value.fix
+    case.write_text("block 0.obj -0.5 0 0.02 0 0 0\n\n# a comment\nred 0.obj -0.5 0.1 -5 0 0 0\n")
+    with pytest.raises(SceneError, match=r"height z = -5.0 is outside \[0, 0.4\]") as info:
+        gti_scene(case, cube_dir)
+    assert (info.value.source, info.value.field) == (str(case), "line 4")
+
+
+def test_the_mesh_scale_is_checked_before_any_mesh_is_prepared(tmp_path, cube_dir):
+    case = tmp_path / "case.txt"
+    case.write_text("red 0.obj -0.5 0 0.02 0 0 0\n")
+    # in a child process: coacd aborts the whole process (a C++ assertion) on a zero or nan scale
+    code = ("import sys\nfrom iosg_cli.errors import IosgError\nfrom iosg_cli.scene.gti_import import gti_scene\n"
+            "for scale in (0.0, float('nan'), float('inf'), -1.0, 5e-5, 101.0, True):\n"
+            "    try:\n        gti_scene(sys.argv[1], sys.argv[2], mesh_scale=scale)\n"
+            "    except IosgError as exc:\n        print(exc.source, '|', exc.message)\n")
+    res = subprocess.run([sys.executable, "-c", code, str(case), str(cube_dir)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    lines = res.stdout.splitlines()
+    assert len(lines) == 7 and all(line.startswith("--mesh-scale | ") for line in lines), res.stdout
+    assert "between 0.0001 and 100" in lines[1]
+    assert gti_scene(case, cube_dir, mesh_scale=100.0).objects[0].scale == 100.0
+
+
+def test_mesh_frame_conflicts_are_errors(tmp_path):
+    for folder, size in (("a", 0.04), ("b", 0.05)):
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / "bar.obj").write_text(watertight_obj("cuboid", (2 * size, size, 0.03)))
+    case = tmp_path / "case.txt"
+    case.write_text("red a/bar.obj -0.5 0 0.015 0 0 0\nblock b/bar.obj -0.4 0.1 0.015 0 0 0\n")
+    with pytest.raises(IosgError, match="'bar.obj' names 2 different mesh files: a/bar.obj, b/bar.obj") as info:
+        gti_scene(case, tmp_path, mesh_frames=("bar.obj=identity",))
+    assert info.value.source == "--mesh-frame" and "with its folder" in info.value.fix
+    with pytest.raises(IosgError, match="two rotations for mesh a/bar.obj: 'a/bar.obj=z,x,y' and 'a/bar.obj=id"):
+        gti_scene(case, tmp_path, mesh_frames=("a/bar.obj=z,x,y", "a/bar.obj=identity"))
+    with pytest.raises(IosgError, match="two rotations for mesh b/bar.obj"):     # one file, written two ways
+        gti_scene(case, tmp_path, mesh_frames=("b/bar.obj=z,x,y", "./b/bar.obj=y,z,x"))
+    # one file named twice with the same rotation is no conflict; the other file is still recovered
+    result = import_gti_cases([parse_gti_case(case)], tmp_path,
+                              ImportOptions(mesh_frames=("a/bar.obj=-y,x,z", "./a//bar.obj=-y,x,z")))
+    how = {c.label: (c.rotation.name, c.how) for c in result.frames.choices.values()}
+    assert how["a/bar.obj"] == ("-y,x,z", "given") and how["b/bar.obj"][1] == "recovered"
+
+
+def _cube(name, x, **kw) -> ObjectSpec:
+    return ObjectSpec(name=name, shape="cube", size=(0.04, 0.04, 0.04), position=(x, 0.0, 0.02), **kw)
+
+
+def test_export_checks_every_object_before_writing_any_file(tmp_path, cube_dir):
+    meshes, case = tmp_path / "out-meshes", tmp_path / "case.txt"
+    scene = Scene("s", objects=[_cube("a", 0.5, target=True), _cube("b", 0.6),
+                                ObjectSpec(name="m", mesh=str(cube_dir / "0.obj"), position=(0.4, 0.0, 0.02))])
+    with pytest.raises(SceneError, match="only project blocks") as info:
+        export_gti_case(scene, case, meshes)
+    assert info.value.field == "objects[2]"
+    assert not meshes.exists() and not case.exists()
+    # a mesh file of another export in the way, for the second object's mesh: the first one's is not written
+    meshes.mkdir()
+    (meshes / "cuboid_40x40x30.obj").write_text("v 0 0 0\n")
+    bar = ObjectSpec(name="b", shape="cuboid", size=(0.04, 0.04, 0.03), position=(0.6, 0.0, 0.015))
+    scene = Scene("s", objects=[_cube("a", 0.5, target=True), bar])
+    with pytest.raises(SceneError, match="exists with other content"):
+        export_gti_case(scene, case, meshes)
+    assert sorted(p.name for p in meshes.iterdir()) == ["cuboid_40x40x30.obj"] and not case.exists()
+    (meshes / "cuboid_40x40x30.obj").unlink()
+    export_gti_case(scene, case, meshes)
+    assert sorted(p.name for p in meshes.iterdir()) == ["cube_40x40x40.obj", "cuboid_40x40x30.obj"]
+    assert len(case.read_text().splitlines()) == 2
+
+
+def test_scene_files_are_written_all_or_none(tmp_path):
+    (tmp_path / "blocker").write_text("a file where a folder is needed")
+    first, second = tmp_path / "new" / "one.yaml", tmp_path / "blocker" / "two.yaml"
+    with pytest.raises(OSError):
+        write_scene_files(["a: 1\n", "b: 2\n"], [first, second])
+    assert not first.exists() and not (tmp_path / "new").exists()
+    (tmp_path / "kept.yaml").write_text("old\n")   # a file that was there before is replaced, not deleted
+    assert write_scene_files(["a: 1\n"], [tmp_path / "kept.yaml"]) == [tmp_path / "kept.yaml"]
+    assert (tmp_path / "kept.yaml").read_text() == "a: 1\n"
