@@ -20,7 +20,7 @@ from iosg_cli.sim.camera import CameraSpec, render
 from iosg_cli.sim.client import direct_client
 from iosg_cli.sim.gripper import Gripper, HandConfig
 from iosg_cli.sim.meshes import default_cache_dir
-from iosg_cli.sim.objects import SimObject, spawn
+from iosg_cli.sim.objects import COLLISION_MARGIN, SimObject, spawn
 from iosg_cli.sim.primitives import Mover, PrimitiveConfig, PrimitiveOutcome, grasp, push
 from iosg_cli.sim.settle import SettleConfig, separate
 from iosg_cli.types import Action, GroundTruth, Observation, Primitive, ReferenceView, Workspace
@@ -202,7 +202,7 @@ class TabletopEnv:
         """Resolve interpenetrations by shifting objects (before any dynamics); remember the deepest."""
         if not self.config.settle.separate:
             return
-        found = separate(self.p, set(self.objects), self.config.settle)
+        found = separate(self.p, set(self.objects), self.config.settle, COLLISION_MARGIN)
         names = {body: obj.name for body, obj in self.objects.items()}
         if found.deepest > report.overlap and found.pair is not None:
             report.overlap = found.deepest

@@ -16,10 +16,11 @@ from iosg_cli.sim.textures import texture_file
 
 DENSITY = 700.0        # kg / m^3 (wood-like blocks)
 DEFAULT_FRICTION = 0.8
-# Bullet pads convex hulls by a collision margin (about 1 mm): cubes placed face to face would then
-# start 2 mm into each other and a packed grid is pushed apart. A 0.1 mm margin keeps collision shapes
-# (and the target's footprint) nearly exact; with none at all Bullet's ray tests miss convex hulls.
-COLLISION_MARGIN = 0.0001
+# Bullet pads convex hulls by a collision margin (about 1 mm by default), so cubes placed face to face
+# start 2 mm into each other. 0.5 mm halves that (``settle.separate`` resolves the rest). With no margin
+# Bullet's ray tests miss convex hulls; 0.1 mm made the heuristic's pushes uncover hidden targets less
+# often than before (34 % of first pushes instead of 47 %, 80 exploration trials); 0.5 mm did not.
+COLLISION_MARGIN = 0.0005
 
 
 @dataclass

@@ -1,12 +1,12 @@
 """Bringing a freshly placed scene to rest gently, and judging whether the result can be trusted.
 
 Scenes saved by other simulators put objects exactly in contact or 1-3 mm into
-each other (their collision margins differ). Left to the solver, such overlaps
-are pushed apart with large velocities and packed scenes explode. ``separate``
-resolves them first by shifting objects (no velocities involved): objects that
-stand on the table are only shifted sideways (and lifted off the table), objects
-above others along the contact normal. Free dynamics then start from a state
-without interpenetration.
+each other (their collision margins differ), and generated cases overlap more.
+Left to the solver, overlaps are pushed apart at speeds that grow with their
+depth: objects slide, tumble or are flung away. ``separate`` resolves them first
+by shifting objects (no velocities involved): objects that stand on the table
+are only shifted sideways (and lifted off the table), objects above others
+along the contact normal. Free dynamics then start without interpenetration.
 """
 
 from __future__ import annotations
@@ -40,9 +40,9 @@ class Separation:
     """What ``separate`` found and did."""
 
     passes: int = 0
-    deepest: float = 0.0                       # deepest interpenetration at the start (m)
+    deepest: float = 0.0                       # deepest interpenetration at the start (m, of the true shapes)
     pair: tuple[int, int] | None = None        # the bodies of that contact (the table or hand when not objects)
-    remaining: float = 0.0                     # deepest interpenetration left after the passes (m)
+    remaining: float = 0.0                     # deepest left after the passes (m, of the padded shapes)
     shifted: float = 0.0                       # the longest total shift of one object (m)
     gave_up: bool = False                      # stopped: resolving the overlaps would move an object too far
 
@@ -71,8 +71,11 @@ def _sideways(normal: np.ndarray, pa, pb, a: int, b: int) -> np.ndarray:
     return h / np.linalg.norm(h)
 
 
-def separate(client, objects: set[int], config: SettleConfig) -> Separation:
+def separate(client, objects: set[int], config: SettleConfig, margin: float = 0.0) -> Separation:
     """Shift ``objects`` until no two interpenetrate (nor the table) by more than the tolerance.
+
+    Bullet measures depths between shapes padded by their collision ``margin`` (the objects'; the
+    table's box has none outside): the separation works on those, ``deepest`` is of the true shapes.
 
     Gives up (leaving the rest to the solver) once an object would be shifted farther than
     ``config.max_displacement``: such a scene is not slightly overlapping, and its load is invalid anyway.
@@ -83,8 +86,10 @@ def separate(client, objects: set[int], config: SettleConfig) -> Separation:
     for k in range(config.passes):
         contacts = _penetrations(client, movable, config.tolerance)
         if k == 0 and contacts:
-            a, b, _, d = max(contacts, key=lambda c: c[3])
-            result.deepest, result.pair = d, (a, b)
+            a, b, _, d = max(contacts, key=lambda c: c[3] - margin * ((c[0] in movable) + (c[1] in movable)))
+            true_depth = d - margin * ((a in movable) + (b in movable))
+            if true_depth > 0:
+                result.deepest, result.pair = true_depth, (a, b)
         result.remaining = max((c[3] for c in contacts), default=0.0)
         if not contacts:
             break

@@ -7,6 +7,7 @@ from iosg_cli.evaluation.runner import EvalConfig, run_trial
 from iosg_cli.scene.loader import dump_scene
 from iosg_cli.scene.schema import JitterSpec, ObjectSpec, Scene
 from iosg_cli.sim.env import TabletopEnv
+from iosg_cli.sim.objects import COLLISION_MARGIN
 from iosg_cli.sim.settle import SettleConfig, separate
 from iosg_cli.sim.shapes import DEFAULT_SIZES, watertight_obj
 
@@ -52,8 +53,8 @@ def test_packed_cube_grid_settles_in_place(tmp_path, kind, pitch):
     assert report.valid and report.moved == [] and report.anomalies == []
     assert max(dist.values()) < 0.005, dist
     assert dist["target"] < 0.001
-    if pitch == 0.05:            # exactly in contact: nothing to resolve, nothing moves
-        assert report.overlap < 0.0005 and max(dist.values()) < 0.001
+    if pitch == 0.05:            # exactly in contact: only the collision margins touch (it moved 4 mm before)
+        assert report.overlap < 0.0005 and max(dist.values()) < 0.002
     else:                        # 2 mm overlaps: pushed apart by just that much, outwards
         assert report.overlap == pytest.approx(0.002, abs=0.0005)
         assert moves["cube00"][0] < -0.0015 and moves["cube22"][0] > 0.0015
@@ -71,7 +72,7 @@ def test_objects_sunk_into_the_table_are_lifted_not_launched():
         report = env.load(scene, np.random.default_rng(0))
         for s in scene.objects:
             pos, quat = env.pose(env.object_by_name(s.name).body)
-            assert pos[2] == pytest.approx(DEFAULT_SIZES[s.name][2] / 2, abs=0.0005), s.name   # resting height
+            assert pos[2] == pytest.approx(DEFAULT_SIZES[s.name][2] / 2, abs=0.001), s.name    # resting height
             assert np.linalg.norm(np.array(pos[:2]) - s.position[:2]) < 0.001, s.name
             assert abs(env.p.getEulerFromQuaternion(quat)[0]) < 0.01 and abs(env.p.getEulerFromQuaternion(quat)[1]) < 0.01
         assert report.valid and report.moved == []
@@ -79,7 +80,7 @@ def test_objects_sunk_into_the_table_are_lifted_not_launched():
         # the same again, watched step by step: the separation lifts them by 2 mm, dynamics stay calm
         for s in scene.objects:
             env.p.resetBasePositionAndOrientation(env.object_by_name(s.name).body, s.position, [0, 0, 0, 1])
-        found = separate(env.p, set(env.objects), SettleConfig())
+        found = separate(env.p, set(env.objects), SettleConfig(), COLLISION_MARGIN)
         assert found.deepest == pytest.approx(0.002, abs=0.0003) and found.remaining == 0.0 and not found.gave_up
         peak_speed, peak_z = 0.0, {}
         for _ in range(120):
@@ -87,9 +88,10 @@ def test_objects_sunk_into_the_table_are_lifted_not_launched():
             for body, obj in env.objects.items():
                 peak_speed = max(peak_speed, float(np.linalg.norm(env.p.getBaseVelocity(body)[0])))
                 peak_z[obj.name] = max(peak_z.get(obj.name, -1.0), env.pose(body)[0][2])
-    assert peak_speed < 0.01                     # the solver alone pushes them out at about 0.04-0.06 m/s
+        final_z = {obj.name: env.pose(body)[0][2] for body, obj in env.objects.items()}
+    assert peak_speed < 0.02                     # the solver alone pushed them out at 0.06 m/s
     for name, z in peak_z.items():
-        assert z < DEFAULT_SIZES[name][2] / 2 + 0.0005, name
+        assert z < DEFAULT_SIZES[name][2] / 2 + 0.001 and z - final_z[name] < 0.0002, name   # no overshoot
 
 
 def test_settle_report_lists_exactly_the_objects_that_moved():
