@@ -17,9 +17,10 @@ from iosg_cli.sim.textures import texture_file
 DENSITY = 700.0        # kg / m^3 (wood-like blocks)
 DEFAULT_FRICTION = 0.8
 # Bullet pads convex hulls by a collision margin (about 1 mm by default), so cubes placed face to face
-# start 2 mm into each other. 0.5 mm halves that (``settle.separate`` resolves the rest). With no margin
-# Bullet's ray tests miss convex hulls; 0.1 mm made the heuristic's pushes uncover hidden targets less
-# often than before (34 % of first pushes instead of 47 %, 80 exploration trials); 0.5 mm did not.
+# start 2 mm into each other and stacked objects rest 2 mm apart. 0.5 mm halves that
+# (``settle.separate`` resolves the rest). With no margin Bullet's ray tests miss convex hulls; smaller
+# margins made the heuristic's pushes uncover hidden targets less often (first pushes of 80 exploration
+# trials: 34 % at 0.1 mm, 39 % at 0.25 mm, 47 % at 0.5 mm as with the default).
 COLLISION_MARGIN = 0.0005
 
 

@@ -65,7 +65,9 @@ def test_coordination_trial_on_an_isolated_target_succeeds_in_one_grasp(tmp_path
     result = run_trial(str(path), 0, EvalConfig(policy="heuristic"))
     assert result.success and result.motions == 1 and result.grasps == 1 and result.valid
     random_result = run_trial(str(path), 0, EvalConfig(policy="random"))
-    assert random_result.motions <= 5 and random_result.valid
+    # a trial ends on success or at the 5-motion limit, and every motion is recorded
+    assert random_result.valid and (random_result.success or random_result.motions == 5)
+    assert random_result.motions == len(random_result.steps)
 
 
 def test_pybullet_data_objects_and_textures(tmp_path):

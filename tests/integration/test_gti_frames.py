@@ -193,7 +193,9 @@ def test_settled_copy_keeps_a_resting_case_and_records_the_rest_poses():
     scene = generated_cases()[2]
     settled = settled_copy(scene)
     assert [o.name for o in settled.objects] == [o.name for o in scene.objects]
+    # each resting contact keeps the two shapes' 0.5 mm collision margins apart (about 1 mm a level),
+    # so the top of this case's three-level stack rests a little over 2 mm higher than placed
     for a, b in zip(scene.objects, settled.objects):
         assert b.quaternion is not None
-        assert np.linalg.norm(np.array(a.position) - np.array(b.position)) < 0.002
-        assert mismatch(original_vertices(a), original_vertices(b)) < 0.002
+        assert np.linalg.norm(np.array(a.position) - np.array(b.position)) < 0.003
+        assert mismatch(original_vertices(a), original_vertices(b)) < 0.003
