@@ -91,6 +91,30 @@ def atomic_write_json(path: str | Path, payload: Any) -> Path:
     return atomic_write_text(path, json_text(payload))
 
 
+def atomic_write_texts(files: list[tuple[Path, str]]) -> None:
+    """Write text files atomically, one by one; if a write fails, the files and folders this call created go again."""
+    folders: list[Path] = []
+    for path, _ in files:
+        folder = Path(path).absolute().parent
+        while not folder.exists() and folder not in folders:
+            folders.append(folder)
+            folder = folder.parent
+    created: list[Path] = []
+    try:
+        for path, text in files:
+            new = not Path(path).exists()
+            atomic_write_text(path, text)
+            if new:
+                created.append(Path(path))
+    except BaseException:
+        for path in created:
+            path.unlink(missing_ok=True)
+        for folder in sorted(folders, key=lambda f: len(f.parts), reverse=True):
+            if folder.is_dir() and not any(folder.iterdir()):
+                folder.rmdir()
+        raise
+
+
 def write_png(path: str | Path, image: np.ndarray) -> Path:
     """Write an RGB (or grey) uint8 image as PNG, atomically."""
     import cv2
@@ -104,12 +128,9 @@ def write_png(path: str | Path, image: np.ndarray) -> Path:
     return atomic_write_bytes(path, buf.tobytes())
 
 
-def _same_or_inside(path: Path, other: Path) -> bool:
-    try:
-        path.relative_to(other)
-        return True
-    except ValueError:
-        return False
+def is_within(path: Path, folder: Path) -> bool:
+    """True when ``path`` is ``folder`` or lies below it (compare resolved paths)."""
+    return path == folder or folder in path.parents
 
 
 def refuse_input_as_output(out: str | Path, inputs, option: str = "--out") -> None:
@@ -125,7 +146,7 @@ def refuse_input_as_output(out: str | Path, inputs, option: str = "--out") -> No
         if item is None:
             continue
         source = Path(item).expanduser().resolve()
-        if target == source or (source.is_file() and _same_or_inside(source, target)):
+        if target == source or (source.is_file() and is_within(source, target)):
             raise IosgError(f"the output would replace the input {item}", source=option,
                             fix=f"choose another path for {option}; inputs are never overwritten")
 

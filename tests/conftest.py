@@ -16,3 +16,17 @@ def _cache_dir(tmp_path_factory):
 @pytest.fixture
 def root() -> Path:
     return ROOT
+
+
+@pytest.fixture
+def mesh_folder(tmp_path):
+    """A function writing one watertight block mesh into ``tmp_path/meshes`` and returning that folder."""
+    from iosg_cli.sim.shapes import watertight_obj
+
+    def make(name: str, shape: str, size: tuple[float, float, float]) -> Path:
+        meshes = tmp_path / "meshes"
+        meshes.mkdir(exist_ok=True)
+        (meshes / name).write_text(watertight_obj(shape, size))
+        return meshes
+
+    return make

@@ -17,8 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from iosg_cli.errors import SceneError
+from iosg_cli.fileio import atomic_write_texts
 from iosg_cli.scene.colors import PALETTE
-from iosg_cli.scene.gti_import import X_OFFSET, write_all
+from iosg_cli.scene.gti_import import X_OFFSET
 from iosg_cli.scene.mesh_frames import AxisRotation, axis_rotations
 from iosg_cli.scene.schema import Scene
 from iosg_cli.sim.shapes import DEFAULT_SIZES, watertight_obj
@@ -99,7 +100,7 @@ def export_gti_case(scene: Scene, case_file: Path, mesh_dir: Path, frame_seed: i
         lines.append(f"{label} {name} {x - X_OFFSET:.6f} {y:.6f} {z:.6f} {a:.6f} {b:.6f} {c:.6f}")
     writes = [(mesh_dir / name, text) for name, text in meshes.items() if not (mesh_dir / name).exists()]
     writes.append((case_file, "\n".join(lines) + "\n"))
-    write_all(writes)
+    atomic_write_texts(writes)
     return case_file
 
 

@@ -373,35 +373,11 @@ def _scene(case: GtiCase, target: GtiObject, keys: list[str], frames: FrameResul
 
 
 def write_scene_files(texts: list[str], paths: list[Path]) -> list[Path]:
-    """Write each checked scene text to its path (all of them, or none: see ``write_all``)."""
-    write_all(list(zip(map(Path, paths), texts, strict=True)))
+    """Write each checked scene text to its path (all of them, or none: see ``atomic_write_texts``)."""
+    from iosg_cli.fileio import atomic_write_texts
+
+    atomic_write_texts(list(zip(map(Path, paths), texts, strict=True)))
     return [Path(p) for p in paths]
-
-
-def write_all(files: list[tuple[Path, str]]) -> None:
-    """Write text files atomically, one by one; if a write fails, the files and folders this call created go again."""
-    from iosg_cli.fileio import atomic_write_text
-
-    folders: list[Path] = []
-    for path, _ in files:
-        folder = Path(path).absolute().parent
-        while not folder.exists() and folder not in folders:
-            folders.append(folder)
-            folder = folder.parent
-    created: list[Path] = []
-    try:
-        for path, text in files:
-            new = not Path(path).exists()
-            atomic_write_text(path, text)
-            if new:
-                created.append(Path(path))
-    except BaseException:
-        for path in created:
-            path.unlink(missing_ok=True)
-        for folder in sorted(folders, key=lambda f: len(f.parts), reverse=True):
-            if folder.is_dir() and not any(folder.iterdir()):
-                folder.rmdir()
-        raise
 
 
 def _object_name(case: GtiCase, o: GtiObject, k: int) -> str:

@@ -17,7 +17,7 @@ from pathlib import Path
 import yaml
 
 from iosg_cli.errors import IosgError
-from iosg_cli.fileio import current_umask
+from iosg_cli.fileio import current_umask, is_within
 from iosg_cli.train.checkpoints import last_checkpoint
 from iosg_cli.zoo.resolve import sha256_file
 
@@ -38,15 +38,11 @@ def is_previous_export(folder: Path) -> bool:
         return False
 
 
-def _inside(path: Path, folder: Path) -> bool:
-    return path == folder or folder in path.parents
-
-
 def check_export_target(out: Path, inputs: list[Path], force: bool) -> bool:
     """Refuse an ``--out`` the export may not replace; True when it replaces a previous export."""
     target = out.expanduser().resolve()
     for item in inputs:
-        if _inside(item.expanduser().resolve(), target):
+        if is_within(item.expanduser().resolve(), target):
             raise IosgError(f"{out} is or contains the input {item}", source="--out",
                             fix="export to a new folder outside the training run")
     if out.is_symlink():

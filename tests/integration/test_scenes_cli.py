@@ -7,7 +7,6 @@ import sys
 import pytest
 
 from iosg_cli.scene.shipped import shipped_root
-from iosg_cli.sim.shapes import watertight_obj
 
 
 def iosg(*args, **kw):
@@ -44,10 +43,8 @@ def test_scene_commands_refuse_to_overwrite_their_input(scene_copy, command):
     assert scene_copy.read_bytes() == before
 
 
-def test_import_gti_refuses_to_overwrite_a_case_or_a_mesh(tmp_path):
-    meshes = tmp_path / "meshes"
-    meshes.mkdir()
-    (meshes / "bar.obj").write_text(watertight_obj("cuboid", (0.08, 0.04, 0.03)))
+def test_import_gti_refuses_to_overwrite_a_case_or_a_mesh(tmp_path, bar_meshes):
+    meshes = bar_meshes
     case = tmp_path / "c.txt"
     case.write_text("red bar.obj -0.5 0 0.015 0 0 0\n")
     saved = case.read_text(), (meshes / "bar.obj").read_text()
@@ -57,10 +54,8 @@ def test_import_gti_refuses_to_overwrite_a_case_or_a_mesh(tmp_path):
     assert (case.read_text(), (meshes / "bar.obj").read_text()) == saved
 
 
-def test_import_gti_mesh_frame_option_errors(tmp_path):
-    meshes = tmp_path / "meshes"
-    meshes.mkdir()
-    (meshes / "bar.obj").write_text(watertight_obj("cuboid", (0.08, 0.04, 0.03)))
+def test_import_gti_mesh_frame_option_errors(tmp_path, bar_meshes):
+    meshes = bar_meshes
     case = tmp_path / "c.txt"
     case.write_text("red bar.obj -0.5 0 0.015 0 0 0\n")
     base = ["scenes", "import-gti", str(case), "--mesh-dir", str(meshes), "--out", str(tmp_path / "s.yaml"),
@@ -79,11 +74,8 @@ def test_import_gti_mesh_frame_option_errors(tmp_path):
 
 
 @pytest.fixture
-def bar_meshes(tmp_path):
-    meshes = tmp_path / "meshes"
-    meshes.mkdir()
-    (meshes / "bar.obj").write_text(watertight_obj("cuboid", (0.08, 0.04, 0.03)))
-    return meshes
+def bar_meshes(mesh_folder):
+    return mesh_folder("bar.obj", "cuboid", (0.08, 0.04, 0.03))
 
 
 def test_import_gti_writes_no_scene_until_every_case_is_valid(tmp_path, bar_meshes):

@@ -172,11 +172,8 @@ def test_case_files_and_output_paths(tmp_path):
 
 
 @pytest.fixture
-def cube_dir(tmp_path):
-    meshes = tmp_path / "meshes"
-    meshes.mkdir()
-    (meshes / "0.obj").write_text(watertight_obj("cube", (0.04, 0.04, 0.04)))
-    return meshes
+def cube_dir(mesh_folder):
+    return mesh_folder("0.obj", "cube", (0.04, 0.04, 0.04))
 
 
 def test_scene_errors_name_the_case_line_in_the_case_frame(tmp_path, cube_dir):
