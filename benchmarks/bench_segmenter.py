@@ -30,10 +30,11 @@ def evaluate(scenes, seeds):
         with TabletopEnv() as env:
             env.load(scene, np.random.default_rng(seed), reference=False)
             obs = env.observe()
+            gt = env.truth()
         t0 = time.perf_counter()
         pred = depth.segment(obs.rgb, obs.depth, obs.camera)
         times.append(time.perf_counter() - t0)
-        truth = oracle.segment(obs.rgb, obs.depth, obs.camera, obs.truth)
+        truth = oracle.segment(obs.rgb, obs.depth, obs.camera, gt)
         matches = match_instances(pred, truth, 0.5)
         found += len(matches)
         total += len(truth)

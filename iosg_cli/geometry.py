@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from iosg_cli.types import Action, CameraInfo, Heightmaps, Primitive, Workspace
+from iosg_cli.types import DEFAULT_NUM_ROTATIONS, Action, CameraInfo, Heightmaps, Primitive, Workspace
 
 
 # ---------------------------------------------------------------- pixels <-> world
@@ -189,5 +189,6 @@ def action_pose(action: Action, depth_hm: np.ndarray, ws: Workspace) -> tuple[np
     return np.array([x, y, z]), action.theta
 
 
-def make_action(primitive: Primitive | str, r: int, i: int, j: int, num_rotations: int = 16) -> Action:
+def make_action(primitive: Primitive | str, r: int, i: int, j: int,
+                num_rotations: int = DEFAULT_NUM_ROTATIONS) -> Action:
     return Action(Primitive(primitive), int(r) % num_rotations, int(i), int(j), num_rotations)

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+DEFAULT_NUM_ROTATIONS = 16   # K: rotation r has yaw r * 2*pi / K (DESIGN.md, Conventions); the one default
 
 @dataclass(frozen=True)
 class Workspace:
@@ -81,7 +82,7 @@ class Action:
     r: int
     i: int
     j: int
-    num_rotations: int = 16
+    num_rotations: int = DEFAULT_NUM_ROTATIONS
 
     @property
     def theta(self) -> float:
@@ -103,7 +104,7 @@ class Heightmaps:
 
 @dataclass
 class GroundTruth:
-    """What only a simulator knows; ``None`` on a real robot."""
+    """What only a simulator knows (``TruthSource.truth()``); never part of an Observation."""
 
     segmentation: np.ndarray        # camera-image object ids, -1 background
     seg_heightmap: np.ndarray       # object id per heightmap cell, -1 table/none
@@ -123,7 +124,7 @@ class ReferenceView:
 
 @dataclass
 class Observation:
-    """One look at the scene: camera images, heightmaps, reference image."""
+    """One look at the scene, as a real robot has it: camera images, heightmaps, reference image, S."""
 
     rgb: np.ndarray                 # (h, w, 3) uint8
     depth: np.ndarray               # (h, w) float32 metres
@@ -131,6 +132,5 @@ class Observation:
     heightmaps: Heightmaps
     workspace: Workspace
     reference: np.ndarray | None = None   # (h, w, 3) uint8 picture of the target (for people)
-    truth: GroundTruth | None = None
     reference_view: ReferenceView | None = None   # what similarity backends compare against
     similarity: np.ndarray | None = None          # (H, W) S heightmap, when a similarity backend runs

@@ -59,12 +59,13 @@ def render(scene: str = typer.Argument(..., help="A scene file or shipped scene 
     with TabletopEnv() as env:
         report = env.load(sc, np.random.default_rng(seed))
         obs = env.observe()
+        truth = env.truth()
     extra = []
     if similarity:
         from iosg_cli.evaluation.record import similarity_tiles
         from iosg_cli.perception.pipeline import observation_reference, similarity_map
 
-        result = similarity_map(obs, observation_reference(obs), segmenter, similarity)
+        result = similarity_map(obs, observation_reference(obs, truth=truth), segmenter, similarity, truth=truth)
         extra = similarity_tiles(result, obs)
         console.print(f"{len(result.segments)} segments; scores " +
                       ", ".join(f"{s:.2f}" for s in sorted(result.scores, reverse=True)[:8]))

@@ -24,7 +24,10 @@ from typing import Callable
 
 import numpy as np
 
+from iosg_cli.env import describe_anomalies  # noqa: F401  (re-exported for reports)
+from iosg_cli.rollout import decision_info  # noqa: F401
 from iosg_cli.scene.loader import load_scene
+from iosg_cli.types import DEFAULT_NUM_ROTATIONS
 
 
 @dataclass(frozen=True)
@@ -39,6 +42,7 @@ class EvalConfig:
     similarity: str | None = None       # fill Observation.similarity with this backend's S heightmap
     segmenter: str = "depth"            # the segmenter used with ``similarity``
     model: str | None = None            # checkpoint for a model-based similarity backend (path or zoo:NAME)
+    num_rotations: int = DEFAULT_NUM_ROTATIONS   # K of the actions
 
 
 @dataclass
@@ -70,106 +74,39 @@ class EvaluationInterrupted(BaseException):
         super().__init__(f"stopped by {signal.Signals(signum).name}")
 
 
-def describe_anomalies(anomalies) -> str:
-    """'kind object (detail); ...' for the simulator anomalies that invalidate a trial."""
-    parts = []
-    for a in anomalies:
-        if a.invalidates:
-            parts.append(f"{a.kind} {a.object}".strip() + (f" ({a.detail})" if a.detail else ""))
-    return "; ".join(parts) or "no reason given"
-
-
 def trial_seed(seed: int, scene_name: str, trial: int) -> int:
     """A seed that depends only on the run seed, the scene's name and the trial index."""
     return int(np.random.SeedSequence([seed, zlib.crc32(scene_name.encode()), trial]).generate_state(1)[0])
 
 
 def run_trial(scene_file: str, trial: int, config: EvalConfig) -> TrialResult:
-    """Load the scene, run the policy until the task ends, return what happened."""
+    """Load the scene, run the policy until the task ends (``rollout``), return what happened."""
     from iosg_cli.evaluation.record import write_step
-    from iosg_cli.policy import TrialContext, make_policy
+    from iosg_cli.perception.pipeline import make_perceiver
+    from iosg_cli.policy import make_policy
+    from iosg_cli.rollout import rollout
     from iosg_cli.sim.env import TabletopEnv
     from iosg_cli.tasks import make_task
-    from iosg_cli.tasks.rewards import scene_features
 
     started = time.perf_counter()
     scene = load_scene(scene_file)
     if config.max_motions is not None:
         scene.max_motions = config.max_motions
     seed = trial_seed(config.seed, scene.name, trial)
-    rng = np.random.default_rng(seed)
     policy = make_policy(config.policy, **dict(config.policy_options))
     record = Path(config.record_dir) / scene.name / f"trial_{trial:03d}" if config.record_dir else None
-    perceive = _perception(config)
+    perceive = make_perceiver(config.similarity, config.segmenter, config.model)
     with TabletopEnv() as env:
-        report = env.load(scene, rng)
-        obs = perceive(env.observe())
-        task = make_task(scene)
-        state = task.start(obs)
-        result = TrialResult(scene.name, str(scene_file), scene.task, trial, seed, False, 0, report.valid,
-                             "", state.n_cluster, state.limit, 0.0,
-                             anomalies=[a.to_dict() for a in report.anomalies])
-        if not report.valid:
-            result.reason = "invalid scene: " + describe_anomalies(report.anomalies)
-            result.seconds = time.perf_counter() - started
-            return result
-        policy.reset(TrialContext(scene.name, scene.task, state.limit, rng, 16,
-                                  simulator=env if getattr(policy, "privileged", False) else None))
-        after = scene_features(obs.truth, obs.heightmaps.depth)
-        while not state.done:
-            action = policy.act(obs)
-            info = decision_info(policy)
-            before = after                  # the features of the observation the policy just saw
-            if record is not None:
-                write_step(record, state.motions, obs, action, env.config.primitives.push_length)
-            step = env.step(action, obs.heightmaps.depth)
-            obs = perceive(env.observe())
-            after = scene_features(obs.truth, obs.heightmaps.depth)
-            state = task.update(state, obs, step)
-            result.grasps += action.primitive.value == "grasp"
-            result.pushes += action.primitive.value == "push"
-            result.anomalies.extend(a.to_dict() for a in step.anomalies)
-            result.steps.append({"action": action.to_dict(), "grasped": step.grasped,
-                                 "grasped_target": step.grasped_target,
-                                 "visible_target_px": after.visible_px, "border_occupancy": round(after.r_b, 4),
-                                 "objects_on_target": after.on_top, "visible_before": before.visible_px,
-                                 **({"lookahead": info} if info else {})})
-            if "lookahead_tries" in info:
-                result.lookahead_tries = (result.lookahead_tries or 0) + int(info["lookahead_tries"])
-            if not step.valid:
-                result.reason = f"invalid after motion {state.motions}: " + describe_anomalies(step.anomalies)
+        on_observation = None
         if record is not None:
-            write_step(record, state.motions, obs, None, env.config.primitives.push_length)
-        result.success, result.motions = state.success, state.motions
-        result.valid = not state.reason.startswith("invalid")
-        if result.valid or not result.reason:       # an invalid step keeps its own, more detailed reason
-            result.reason = state.reason
-    result.seconds = time.perf_counter() - started
-    return result
-
-
-def _perception(config: EvalConfig):
-    """A function adding the similarity heightmap to observations (identity without --similarity)."""
-    if not config.similarity:
-        return lambda obs: obs
-    from iosg_cli.perception import SEGMENTERS, SIMILARITY
-    from iosg_cli.perception.pipeline import observation_reference, similarity_map
-
-    options = {"model": config.model} if config.model else {}
-    segmenter, similarity = SEGMENTERS.create(config.segmenter), SIMILARITY.create(config.similarity, **options)
-
-    def perceive(obs):
-        if obs.reference_view is not None and obs.reference_view.mask.any():
-            obs.similarity = similarity_map(obs, observation_reference(obs), segmenter, similarity).heightmap
-        return obs
-
-    return perceive
-
-
-def decision_info(policy) -> dict:
-    """What a policy says about its last decision (``decision_info()``, e.g. its look-ahead tries), or {}."""
-    report = getattr(policy, "decision_info", None)
-    return dict(report()) if callable(report) else {}
+            def on_observation(k, obs, action):
+                write_step(record, k, obs, action, env.config.primitives.push_length)
+        episode = rollout(env, scene, policy, make_task(scene), seed=np.random.default_rng(seed), perceive=perceive,
+                          truth=env, num_rotations=config.num_rotations, on_observation=on_observation)
+    return TrialResult(scene.name, str(scene_file), scene.task, trial, seed, episode.success, episode.motions,
+                       episode.valid, episode.reason, episode.n_cluster, episode.limit,
+                       time.perf_counter() - started, grasps=episode.grasps, pushes=episode.pushes,
+                       anomalies=episode.anomalies, steps=episode.steps, lookahead_tries=episode.lookahead_tries)
 
 
 def _run_job(job):

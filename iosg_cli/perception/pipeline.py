@@ -1,4 +1,8 @@
-"""segment -> crops -> similarity -> the S image, painted and projected like colour and depth."""
+"""segment -> crops -> similarity -> the S image, painted and projected like colour and depth.
+
+``truth`` (simulator ground truth, a GroundTruth) is only for the privileged oracle backends
+and for labelling segments with object ids in experiments; real-robot perception runs without it.
+"""
 
 from __future__ import annotations
 
@@ -11,7 +15,7 @@ from iosg_cli.perception.crops import crop_segment
 from iosg_cli.perception.registry import SEGMENTERS, SIMILARITY
 from iosg_cli.perception.segmenters import paint
 from iosg_cli.perception.similarity import Reference, Segment
-from iosg_cli.types import Observation
+from iosg_cli.types import GroundTruth, Observation
 
 
 @dataclass
@@ -22,37 +26,58 @@ class SimilarityResult:
     heightmap: np.ndarray    # (H, W) S projected onto the workspace grid
 
 
-def make_segments(obs: Observation, masks: list[np.ndarray], crop_size: int) -> list[Segment]:
+def make_segments(obs: Observation, masks: list[np.ndarray], crop_size: int,
+                  truth: GroundTruth | None = None) -> list[Segment]:
     segs = []
     for m in masks:
         obj = None
-        if obs.truth is not None:
-            ids, counts = np.unique(obs.truth.segmentation[m], return_counts=True)
+        if truth is not None:
+            ids, counts = np.unique(truth.segmentation[m], return_counts=True)
             ids, counts = ids[ids >= 0], counts[ids >= 0]
             obj = int(ids[np.argmax(counts)]) if len(ids) else None
         segs.append(Segment(m, crop_segment(obs.rgb, obs.depth, m, crop_size), obj))
     return segs
 
 
-def observation_reference(obs: Observation, crop_size: int = 32) -> Reference:
-    """The observation's reference view as a crop (with the simulator's target id when known)."""
+def observation_reference(obs: Observation, crop_size: int = 32, truth: GroundTruth | None = None) -> Reference:
+    """The observation's reference view as a crop (with the simulator's target id when ``truth`` is given)."""
     view = obs.reference_view
     if view is None or not view.mask.any():
         raise ValueError("the observation has no reference view of the target")
-    target = obs.truth.target_id if obs.truth is not None else None
+    target = truth.target_id if truth is not None else None
     return Reference(crop_segment(view.rgb, view.depth, view.mask, crop_size), target)
 
 
 def similarity_map(obs: Observation, reference: Reference, segmenter="depth", similarity="color-hist",
-                   crop_size: int = 32) -> SimilarityResult:
+                   crop_size: int = 32, truth: GroundTruth | None = None) -> SimilarityResult:
     """Run a segmenter and a similarity backend (names or objects) on one observation."""
     seg = SEGMENTERS.create(segmenter) if isinstance(segmenter, str) else segmenter
     sim = SIMILARITY.create(similarity) if isinstance(similarity, str) else similarity
     crop_size = getattr(sim, "crop_size", crop_size)
     if reference.crop.rgb.shape[0] != crop_size and obs.reference_view is not None:
-        reference = observation_reference(obs, crop_size)
-    masks = seg.segment(obs.rgb, obs.depth, obs.camera, truth=obs.truth)
-    segments = make_segments(obs, masks, crop_size)
+        reference = observation_reference(obs, crop_size, truth)
+    masks = seg.segment(obs.rgb, obs.depth, obs.camera, truth=truth)
+    segments = make_segments(obs, masks, crop_size, truth)
     scores = sim.score(reference, segments) if segments else np.zeros(0, np.float32)
     image = paint(masks, scores, obs.depth.shape)
     return SimilarityResult(segments, np.asarray(scores), image, project_map(image, obs.heightmaps.source, fill=0.0))
+
+
+def make_perceiver(similarity: str | None, segmenter: str = "depth", model: str | None = None):
+    """``perceive(obs, truth=None) -> obs`` filling ``obs.similarity`` with the backend's S heightmap.
+
+    Without a similarity backend observations pass unchanged. ``truth`` reaches only the
+    backends that need it (the oracle ones).
+    """
+    if not similarity:
+        return lambda obs, truth=None: obs
+    options = {"model": model} if model else {}
+    seg, sim = SEGMENTERS.create(segmenter), SIMILARITY.create(similarity, **options)
+
+    def perceive(obs: Observation, truth: GroundTruth | None = None) -> Observation:
+        if obs.reference_view is not None and obs.reference_view.mask.any():
+            obs.similarity = similarity_map(obs, observation_reference(obs, truth=truth), seg, sim,
+                                            truth=truth).heightmap
+        return obs
+
+    return perceive

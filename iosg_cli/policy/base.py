@@ -8,23 +8,23 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from iosg_cli.registry import Registry
-from iosg_cli.types import Action, Observation
+from iosg_cli.types import DEFAULT_NUM_ROTATIONS, Action, Observation
 
 
 @dataclass
 class TrialContext:
     """What a policy is told when a trial starts.
 
-    ``simulator`` is the live environment, handed only to privileged (oracle)
-    policies that plan with simulator ground truth; learned policies must not
-    use it.
+    ``simulator`` is the live simulated environment (with its truth interface
+    ``truth()`` and physics look-ahead), handed only to privileged (oracle)
+    policies; learned policies never get it.
     """
 
     scene_name: str
     task: str
     max_motions: int
     rng: np.random.Generator
-    num_rotations: int = 16
+    num_rotations: int = DEFAULT_NUM_ROTATIONS
     simulator: Any = None
 
 

@@ -19,7 +19,7 @@ import numpy as np
 from iosg_cli import geometry
 from iosg_cli.policy.base import POLICIES, TrialContext
 from iosg_cli.tasks.features import visibility_threshold
-from iosg_cli.types import Action, Observation, Primitive
+from iosg_cli.types import DEFAULT_NUM_ROTATIONS, Action, Observation, Primitive
 
 
 @dataclass(frozen=True)
@@ -47,7 +47,7 @@ class HeuristicPolicy:
         self.env = None
         self.task = "coordination"
         self.motions_left = 5
-        self.K = 16
+        self.K = DEFAULT_NUM_ROTATIONS
         self.tries = {"grasp": 0, "push": 0, "grasp_after_push": 0}
 
     def decision_info(self) -> dict:
@@ -72,7 +72,7 @@ class HeuristicPolicy:
         if target is None:
             return self._fallback(obs)
         threshold = visibility_threshold(obs.workspace)
-        visible = int((obs.truth.seg_heightmap == target.body).sum()) if obs.truth else 0
+        visible = int((env.truth().seg_heightmap == target.body).sum())
         exploring = self.task == "exploration" or (self.task == "search-and-grasp" and visible <= threshold // 2)
         grasps = self.grasp_candidates(depth)
         if not exploring:
@@ -155,7 +155,7 @@ class HeuristicPolicy:
         return float(self.env.world_points(self.env.target.body)[:, 2].max())
 
     def push_candidates(self, obs: Observation) -> list[_Candidate]:
-        """Pushes of the target and of the objects covering or crowding it, in 16 directions."""
+        """Pushes of the target and of the objects covering or crowding it, in the K action directions."""
         env = self.env
         target = env.target
         depth = obs.heightmaps.depth
@@ -203,8 +203,8 @@ class HeuristicPolicy:
         return cands
 
     def _covers(self, body: int, obs: Observation) -> bool:
-        truth = obs.truth
-        return truth is not None and bool(((truth.seg_heightmap == body) & truth.target_footprint).sum() > 15)
+        truth = self.env.truth()
+        return bool(((truth.seg_heightmap == body) & truth.target_footprint).sum() > 15)
 
     # ------------------------------------------------------------ lookahead
     def _grasp_works(self, action: Action, depth: np.ndarray) -> bool:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from iosg_cli.policy.base import POLICIES, TrialContext
-from iosg_cli.types import Action, Observation, Primitive
+from iosg_cli.types import DEFAULT_NUM_ROTATIONS, Action, Observation, Primitive
 
 
 class RandomPolicy:
@@ -17,7 +17,7 @@ class RandomPolicy:
     def __init__(self, min_height: float = 0.01):
         self.min_height = min_height
         self.rng = np.random.default_rng(0)
-        self.num_rotations = 16
+        self.num_rotations = DEFAULT_NUM_ROTATIONS
 
     def reset(self, context: TrialContext) -> None:
         self.rng = context.rng

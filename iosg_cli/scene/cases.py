@@ -127,8 +127,9 @@ def check_case(scene: Scene, kind: str) -> tuple[bool, str]:
         if not report.valid or report.anomalies:
             return False, "unstable"
         obs = env.observe()
-        visible = obs.truth.seg_heightmap == obs.truth.target_id
-        area = int(obs.truth.target_footprint.sum())
+        truth = env.truth()
+        visible = truth.seg_heightmap == truth.target_id
+        area = int(truth.target_footprint.sum())
         frac = visible.sum() / max(area, 1)
         r_b, _ = border_occupancy(visible, obs.heightmaps.depth)
         clusters = count_clusters(obs.heightmaps.depth)

@@ -1,6 +1,6 @@
-"""pybullet tabletop: objects, gripper, camera and the environment that ties them."""
+"""pybullet tabletop: objects, gripper, camera and the environment that ties them.
 
-from iosg_cli.sim.client import _silenced_stdout
-
-with _silenced_stdout():   # pybullet prints its build time on import (when stdout is a terminal)
-    import pybullet  # noqa: F401
+Importing this package does not import pybullet (scene specs such as ``CameraSpec`` live here
+and are used without a simulator); the modules that drive pybullet import it quietly through
+``iosg_cli.sim.client.pybullet_module``.
+"""

@@ -24,6 +24,14 @@ def mute_native_stdout() -> None:
         pass
 
 
+def pybullet_module():
+    """The pybullet module, imported with its build-time banner silenced."""
+    if "pybullet" not in sys.modules:
+        with _silenced_stdout():
+            import pybullet  # noqa: F401
+    return sys.modules["pybullet"]
+
+
 @contextmanager
 def _silenced_stdout():
     """Silence file descriptors 1 and 2 (C-level prints) for the duration of the block."""

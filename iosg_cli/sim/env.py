@@ -1,7 +1,9 @@
-"""The tabletop environment: load a scene, observe it, execute actions.
+"""The tabletop environment on pybullet: the ``Environment`` protocol (iosg_cli.env) and a ``TruthSource``.
 
 One ``TabletopEnv`` owns one pybullet client in DIRECT mode (no GUI). It knows
-nothing about tasks or policies: those read its observations and ground truth.
+nothing about tasks or policies. Observations carry only what a real robot has;
+the ground truth of the last observation comes from ``truth()``, handed
+explicitly to tasks, rewards and privileged policies.
 """
 
 from __future__ import annotations
@@ -12,18 +14,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import pybullet as pb
 
 from iosg_cli import geometry
+from iosg_cli.env import LOST, Anomaly, LoadReport, MotionOutcome, StepResult
 from iosg_cli.scene.schema import ObjectSpec, Scene
 from iosg_cli.sim.camera import CameraSpec, render
-from iosg_cli.sim.client import direct_client
+from iosg_cli.sim.client import direct_client, pybullet_module
 from iosg_cli.sim.gripper import Gripper, HandConfig
 from iosg_cli.sim.meshes import default_cache_dir
 from iosg_cli.sim.objects import COLLISION_MARGIN, SimObject, spawn
 from iosg_cli.sim.primitives import Mover, PrimitiveConfig, PrimitiveOutcome, grasp, push
 from iosg_cli.sim.settle import SettleConfig, separate
 from iosg_cli.types import Action, GroundTruth, Observation, Primitive, ReferenceView, Workspace
+
+pb = pybullet_module()
 
 TARGET_RAY_GROUP = 2   # collision-filter bit that only the target carries (for footprint rays)
 
@@ -39,71 +43,6 @@ class SimConfig:
     primitives: PrimitiveConfig = field(default_factory=PrimitiveConfig)
     settle: SettleConfig = field(default_factory=SettleConfig)
     cache_dir: str | None = None
-
-
-LOST = ("left_workspace", "fell_through", "exploded")     # kinds of anomaly that remove the object
-INVALIDATING = ("fell_through", "exploded", "unsettled", "scattered", "displaced", "overlapping")
-
-
-@dataclass
-class Anomaly:
-    """Something that went wrong in the simulation; ``detail`` says what, in words a user can act on.
-
-    Kinds: left_workspace, fell_through, exploded (an object, removed); unsettled (the scene kept
-    moving); scattered (the scene: too many objects left the workspace while settling); displaced
-    (an object moved farther sideways than the limit while settling); overlapping (the scene: objects
-    start so far into each other that separating them gently would move one beyond that limit).
-    """
-
-    kind: str
-    object: str
-    detail: str = ""
-
-    @property
-    def invalidates(self) -> bool:
-        return self.kind in INVALIDATING
-
-    @property
-    def message(self) -> str:
-        """One line for the console: 'displaced (box3): moved 7.2 cm sideways while settling (limit 5.0 cm)'."""
-        return f"{self.kind} ({self.object}): {self.detail}" if self.detail else f"{self.kind} ({self.object})"
-
-    def to_dict(self) -> dict:
-        return {"kind": self.kind, "object": self.object, "detail": self.detail}
-
-
-@dataclass
-class LoadReport:
-    moved: list[tuple[str, float]] = field(default_factory=list)   # objects that moved > 1 cm while settling
-    anomalies: list[Anomaly] = field(default_factory=list)
-    resettled: int = 0
-    overlap: float = 0.0                     # deepest interpenetration found before dynamics, m (for
-                                             # overlaps deeper than about 1 cm Bullet's depth is a lower bound)
-    overlap_pair: tuple[str, str] | None = None
-    lost: int = 0                            # objects that left the workspace (or fell or flew) while settling
-    n_objects: int = 0
-
-    @property
-    def valid(self) -> bool:
-        return not any(a.invalidates for a in self.anomalies)
-
-    @property
-    def reasons(self) -> list[str]:
-        """Why the load is invalid, one line per invalidating anomaly (empty when valid)."""
-        return [a.message for a in self.anomalies if a.invalidates]
-
-
-@dataclass
-class StepResult:
-    action: Action
-    outcome: PrimitiveOutcome
-    grasped: str | None = None             # name of the object that was held
-    grasped_target: bool = False
-    anomalies: list[Anomaly] = field(default_factory=list)
-
-    @property
-    def valid(self) -> bool:
-        return not any(a.invalidates for a in self.anomalies)
 
 
 class TabletopEnv:
@@ -123,6 +62,10 @@ class TabletopEnv:
         self.gripper: Gripper | None = None
         self.mover: Mover | None = None
         self.table: int | None = None
+        self.load_report: LoadReport | None = None
+        self._last: Observation | None = None           # the last observation (step acts on its heightmap)
+        self._last_truth: GroundTruth | None = None     # its ground truth (computed when asked for)
+        self._last_seg: np.ndarray | None = None        # its camera-image body ids
 
     # ------------------------------------------------------------ lifecycle
     def close(self) -> None:
@@ -154,6 +97,12 @@ class TabletopEnv:
         self.gripper = Gripper(p, cfg.hand, self.cache_dir)
         self.mover = Mover(p, self.gripper, cfg.time_step, cfg.primitives)
         self.objects, self.removed = {}, {}
+
+    def reset(self, scene: Scene, seed: int | np.random.Generator | None = None) -> Observation:
+        """Load ``scene`` (per-trial noise from ``seed``) and observe it; ``load_report`` says how it went."""
+        rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        self.load(scene, rng)
+        return self.observe()
 
     def load(self, scene: Scene, rng: np.random.Generator | None = None,
              objects: list[ObjectSpec] | None = None, reference: bool = True) -> LoadReport:
@@ -196,6 +145,8 @@ class TabletopEnv:
         report.anomalies.extend(lost)
         self._judge_settle(report, starts, moved)
         self.reference = self.render_reference(rng) if reference else None
+        self.load_report = report
+        self._last, self._last_truth = None, None
         return report
 
     def _separate(self, report: LoadReport) -> None:
@@ -348,33 +299,44 @@ class TabletopEnv:
         mask[ii.ravel()[hit], jj.ravel()[hit]] = True
         return mask
 
-    def observe(self, with_truth: bool = True) -> Observation:
-        """Render the camera, project heightmaps and (in simulation) the ground truth."""
+    def observe(self) -> Observation:
+        """Render the camera and project heightmaps; ``truth()`` then gives this observation's ground truth."""
         rgb, depth, seg, hms = self._render_heightmaps()
-        info = self.camera.info()
-        truth = None
-        if with_truth:
+        obs = Observation(rgb=rgb, depth=depth, camera=self.camera.info(), heightmaps=hms, workspace=self.workspace,
+                          reference=self.reference, reference_view=self.reference_view)
+        self._last, self._last_seg, self._last_truth = obs, seg, None
+        return obs
+
+    def truth(self) -> GroundTruth:
+        """Simulator ground truth of the last observation (object ids, masks, the target's footprint)."""
+        if self._last is None:
+            self.observe()
+        if self._last_truth is None:
             ids = set(self.objects)
+            seg = self._last_seg
             seg_obj = np.where(np.isin(seg, list(ids)), seg, -1) if ids else np.full_like(seg, -1)
-            seg_hm = geometry.project_map(seg_obj, hms.source, fill=-1)
+            seg_hm = geometry.project_map(seg_obj, self._last.heightmaps.source, fill=-1)
             target = self.target
-            truth = GroundTruth(segmentation=seg_obj, seg_heightmap=seg_hm,
-                                target_id=target.body if target else None,
-                                target_footprint=self.target_footprint(), object_ids=sorted(ids))
-        return Observation(rgb=rgb, depth=depth, camera=info, heightmaps=hms, workspace=self.workspace,
-                           reference=self.reference, truth=truth, reference_view=self.reference_view)
+            self._last_truth = GroundTruth(segmentation=seg_obj, seg_heightmap=seg_hm,
+                                           target_id=target.body if target else None,
+                                           target_footprint=self.target_footprint(), object_ids=sorted(ids))
+        return self._last_truth
 
     # ------------------------------------------------------------ acting
     def step(self, action: Action, depth_hm: np.ndarray | None = None) -> StepResult:
-        """Execute a PUSH or GRASP; its pose comes from the current heightmap."""
+        """Execute a PUSH or GRASP; its pose comes from the last observation's heightmap (or ``depth_hm``)."""
         if depth_hm is None:
-            depth_hm = self.observe(with_truth=False).heightmaps.depth
+            depth_hm = (self._last or self.observe()).heightmaps.depth
         position, theta, surface = self.action_geometry(action, depth_hm)
         outcome = self.execute(action.primitive, position, theta, surface)
-        result = StepResult(action, outcome)
-        if outcome.held_body is not None:
-            obj = self.objects[outcome.held_body]
-            result.grasped, result.grasped_target = obj.name, obj.is_target
+        held = self.objects[outcome.held_body] if outcome.held_body is not None else None
+        result = StepResult(action, MotionOutcome(outcome.primitive, np.asarray(outcome.start, float),
+                                                  np.asarray(outcome.end, float), bool(outcome.blocked),
+                                                  held.name if held else None, int(outcome.sim_steps),
+                                                  dict(outcome.details)))
+        self._last, self._last_truth = None, None       # the scene changed: observe again
+        if held is not None:
+            result.grasped, result.grasped_target = held.name, held.is_target
             self.remove(outcome.held_body)
         self.mover.set_opening(self.config.hand.max_opening, 0.05)
         self.mover.go_home()
@@ -389,7 +351,9 @@ class TabletopEnv:
         return position, theta, geometry.local_height(depth_hm, action.i, action.j, radius)
 
     def execute(self, primitive: Primitive, position, theta: float, surface: float) -> PrimitiveOutcome:
-        """Run a primitive at a world position without any bookkeeping (used by ``step`` and lookahead)."""
+        """Run a primitive at a world position without any bookkeeping (used by ``step`` and lookahead).
+
+        Simulator-internal: the outcome names pybullet bodies (``held_body``); ``step`` returns plain data."""
         if primitive == Primitive.PUSH:
             return push(self.mover, position, theta, surface)
         return grasp(self.mover, position, theta, surface, list(self.objects))
@@ -399,9 +363,11 @@ class TabletopEnv:
         """Try things and undo them: the physics state is restored on exit."""
         state = self.p.saveState()
         saved = (self.mover.pos.copy(), self.mover.yaw, self.mover.opening)
+        last = (self._last, self._last_seg, self._last_truth)
         try:
             yield self
         finally:
+            self._last, self._last_seg, self._last_truth = last
             self.p.restoreState(stateId=state)
             self.p.removeState(state)
             self.mover.pos, self.mover.yaw, self.mover.opening = saved
@@ -491,4 +457,5 @@ def square_crop(view: ReferenceView, size: int) -> np.ndarray:
     return cv2.resize(rgb[y0:y1, x0:x1], (size, size), interpolation=cv2.INTER_AREA)
 
 
-__all__ = ["TabletopEnv", "SimConfig", "StepResult", "LoadReport", "Anomaly", "render_object_alone", "square_crop"]
+__all__ = ["TabletopEnv", "SimConfig", "StepResult", "LoadReport", "Anomaly", "LOST", "render_object_alone",
+           "square_crop"]

@@ -29,7 +29,8 @@ def test_exploration_case_starts_hidden_with_a_limit_from_clusters():
     with TabletopEnv() as env:
         env.load(scene, np.random.default_rng(0))
         obs = env.observe()
-        truth = obs.truth
+        gt = env.truth()
+        truth = gt
         assert (truth.seg_heightmap == truth.target_id).sum() == 0
         assert truth.target_footprint.sum() > visibility_threshold(obs.workspace)
         state = make_task(scene).start(obs)
@@ -88,10 +89,11 @@ objects:
         report = env.load(scene, np.random.default_rng(0))
         assert report.valid
         obs = env.observe()
-        seg = obs.truth.seg_heightmap
+        gt = env.truth()
+        seg = gt.seg_heightmap
         bodies = {o.name: o.body for o in env.objects.values()}
     assert (seg == bodies["mug"]).sum() > 150 and (seg == bodies["blob"]).sum() > 50
-    assert obs.truth.target_footprint.sum() >= (seg == bodies["mug"]).sum() * 0.9
+    assert gt.target_footprint.sum() >= (seg == bodies["mug"]).sum() * 0.9
     pixels = obs.heightmaps.color[seg == bodies["striped"]].astype(int)
     reddish = (pixels[:, 0] > 150) & (pixels[:, 1] < 100)
     whitish = pixels.min(axis=1) > 150

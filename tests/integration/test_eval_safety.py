@@ -17,7 +17,7 @@ from iosg_cli.errors import IosgError
 from iosg_cli.evaluation.report import write_report
 from iosg_cli.evaluation.runner import EvalConfig, TrialResult, describe_anomalies, summarise
 from iosg_cli.scene.shipped import shipped_root
-from iosg_cli.sim.env import Anomaly
+from iosg_cli.env import Anomaly
 
 SCENE = shipped_root() / "coordination" / "coordination-04.yaml"
 
@@ -254,7 +254,7 @@ def _trial(trial: int, success: bool, valid: bool = True, reason: str = "target 
 def test_invalid_trials_are_counted_and_explained_per_case():
     reason = "invalid scene: " + describe_anomalies([Anomaly("left_workspace", "a", "at x = 0.9"),
                                                      Anomaly("exploded", "b", "speed 4.1 m/s, z = 0.8 m")])
-    assert reason == "invalid scene: exploded b (speed 4.1 m/s, z = 0.8 m)"    # only what invalidates
+    assert reason == "invalid scene: exploded (b): speed 4.1 m/s, z = 0.8 m"    # only what invalidates
     results = [_trial(0, True, tries=6), _trial(1, False, False, reason), _trial(2, False, False, reason),
                _trial(3, False, tries=2)]
     report = summarise(results, EvalConfig(trials=4))

@@ -46,7 +46,8 @@ def test_import_rotated_objects_footprints(tmp_path, mesh_dir):
     with TabletopEnv() as env:
         env.load(scene.__class__(**{**scene.__dict__, "jitter": type(scene.jitter)(0.0, 0.0)}), np.random.default_rng(0))
         obs = env.observe()
-        seg = obs.truth.seg_heightmap
+        gt = env.truth()
+        seg = gt.seg_heightmap
         bodies = {o.name: o.body for o in env.objects.values()}
     rows, cols = np.nonzero(seg == bodies["red0"])
     assert abs((cols.max() - cols.min() + 1) - 20) <= 2       # 4 cm along x

@@ -43,8 +43,9 @@ def test_depth_segmenter_finds_every_separated_block():
     with TabletopEnv() as env:
         env.load(separated_blocks(), np.random.default_rng(0))
         obs = env.observe()
+        gt = env.truth()
     pred = DepthSegmenter().segment(obs.rgb, obs.depth, obs.camera)
-    truth = OracleSegmenter().segment(obs.rgb, obs.depth, obs.camera, obs.truth)
+    truth = OracleSegmenter().segment(obs.rgb, obs.depth, obs.camera, gt)
     assert len(truth) == 6
     matches = match_instances(pred, truth, threshold=0.8)
     assert len(matches) == 6, [round(m[2], 2) for m in matches]
@@ -62,13 +63,14 @@ def test_similarity_maps_paint_the_target():
     with TabletopEnv() as env:
         env.load(separated_blocks(), np.random.default_rng(0))
         obs = env.observe()
-    ref = observation_reference(obs)
-    oracle = similarity_map(obs, ref, "oracle", "oracle")
-    target = obs.truth.seg_heightmap == obs.truth.target_id
+        gt = env.truth()
+    ref = observation_reference(obs, truth=gt)
+    oracle = similarity_map(obs, ref, "oracle", "oracle", truth=gt)
+    target = gt.seg_heightmap == gt.target_id
     assert oracle.heightmap[target].mean() > 0.95 and oracle.heightmap[~target].max() == 0.0
-    hist = similarity_map(obs, ref, "depth", "color-hist")
+    hist = similarity_map(obs, ref, "depth", "color-hist", truth=gt)
     best = hist.segments[int(np.argmax(hist.scores))]
-    assert best.object_id == obs.truth.target_id     # the only red object
+    assert best.object_id == gt.target_id     # the only red object
 
 
 @pytest.fixture(scope="module")
@@ -171,14 +173,16 @@ def test_autoload_switch_keeps_only_builtins(plugin_site):
 def test_eval_gives_policies_the_similarity_heightmap(tmp_path):
     import cv2
 
-    from iosg_cli.evaluation.runner import EvalConfig, _perception
+    from iosg_cli.perception.pipeline import make_perceiver
     from iosg_cli.scene.loader import load_scene
     from iosg_cli.scene.shipped import shipped_root
 
     with TabletopEnv() as env:
         env.load(load_scene(shipped_root() / "confusing" / "confusing-03.yaml"), np.random.default_rng(0))
-        obs = _perception(EvalConfig(similarity="oracle", segmenter="oracle"))(env.observe())
-    target = obs.truth.seg_heightmap == obs.truth.target_id
+        obs = env.observe()
+        truth = env.truth()
+        obs = make_perceiver("oracle", "oracle")(obs, truth)
+    target = truth.seg_heightmap == truth.target_id
     assert obs.similarity.shape == obs.heightmaps.depth.shape
     assert obs.similarity[target].mean() > 0.95 and obs.similarity[~target].max() == 0.0
     record = tmp_path / "rec"
@@ -205,8 +209,9 @@ def test_shipped_tsn_picks_the_target_among_distractors(tmp_path):
         with TabletopEnv() as env:
             env.load(load_scene(shipped_root() / "confusing" / f"{name}.yaml"), np.random.default_rng(0))
             obs = env.observe()
-        result = similarity_map(obs, observation_reference(obs), "oracle", "tsn")
-        hits += result.segments[int(np.argmax(result.scores))].object_id == obs.truth.target_id
+            gt = env.truth()
+        result = similarity_map(obs, observation_reference(obs), "oracle", "tsn", truth=gt)
+        hits += result.segments[int(np.argmax(result.scores))].object_id == gt.target_id
     assert hits >= 3, f"the TSN ranked the target first in {hits} of {len(names)} confusing cases"
     res = iosg("scenes", "render", "confusing-01", "--similarity", "tsn", "--out", str(tmp_path / "s.png"))
     assert res.returncode == 0, res.stderr
