@@ -10,7 +10,9 @@ from iosg_cli import __version__
 from iosg_cli.commands import plugins as plugins_cmd
 from iosg_cli.commands import scenes as scenes_cmd
 from iosg_cli.commands import zoo as zoo_cmd
+from iosg_cli.commands.classifiers import eval_roc_command, train_classifiers_command
 from iosg_cli.commands.data import gen_data_command
+from iosg_cli.commands.dqn import train_dqn_command
 from iosg_cli.commands.eval import eval_command
 from iosg_cli.commands.tsn import eval_tsn_command, train_tsn_command, tsn_ablation_command
 
@@ -29,6 +31,9 @@ app.command("gen-data")(gen_data_command)
 app.command("train-tsn")(train_tsn_command)
 app.command("eval-tsn")(eval_tsn_command)
 app.command("tsn-ablation")(tsn_ablation_command)
+app.command("train-dqn")(train_dqn_command)
+app.command("train-classifiers")(train_classifiers_command)
+app.command("eval-roc")(eval_roc_command)
 
 
 def _version(value: bool):

@@ -115,6 +115,9 @@ def rollout(env: Environment, scene, policy, task, *, seed: int | np.random.Gene
         if on_observation is not None:
             on_observation(state.motions, obs, action)
         result = env.step(action)
+        feedback = getattr(policy, "feedback", None)
+        if callable(feedback):          # what the robot knows after the motion (e.g. the grasp held the target)
+            feedback(result)
         next_obs = env.observe()
         gt = truth.truth() if truth is not None else None
         next_obs = perceive(next_obs, gt)

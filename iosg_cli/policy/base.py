@@ -31,7 +31,8 @@ class TrialContext:
 @runtime_checkable
 class Policy(Protocol):
     """Observation in, action out. A policy may also define ``decision_info() -> dict`` about its
-    last decision (a privileged one reports ``lookahead_tries``); the runner records it per step."""
+    last decision (a privileged one reports ``lookahead_tries``; the rollout records it per step)
+    and ``feedback(result: StepResult)``, called after each motion with its plain outcome."""
 
     name: str
     privileged: bool

@@ -29,7 +29,6 @@ def test_centred_grasp_succeeds_on_every_shape(shape):
         with TabletopEnv() as env:
             env.load(one_block(shape, yaw), np.random.default_rng(0))
             obs = env.observe()
-            gt = env.truth()
             theta = yaw + (math.pi / 2 if shape in NARROW_Y else 0.0)
             pos = env.pose(env.target.body)[0]
             i, j = world_to_pixel(pos[0], pos[1], env.workspace)
@@ -42,7 +41,6 @@ def test_grasp_on_empty_table_holds_nothing():
     with TabletopEnv() as env:
         env.load(one_block("cube", x=0.65, y=0.15), np.random.default_rng(0))
         obs = env.observe()
-        gt = env.truth()
         i, j = world_to_pixel(0.40, -0.10, env.workspace)
         result = env.step(make_action("grasp", 0, i, j), obs.heightmaps.depth)
         assert result.grasped is None and not result.grasped_target
@@ -55,7 +53,6 @@ def test_push_moves_block_along_its_direction(r):
     with TabletopEnv() as env:
         env.load(one_block("cube"), np.random.default_rng(0))
         obs = env.observe()
-        gt = env.truth()
         before = np.array(env.pose(env.target.body)[0])
         start = before[:2] - 0.06 * np.array([math.cos(theta), math.sin(theta)])
         i, j = world_to_pixel(start[0], start[1], env.workspace)
@@ -72,7 +69,6 @@ def test_object_pushed_out_of_the_workspace_is_reported_and_removed():
     with TabletopEnv() as env:
         env.load(one_block("cube", x=0.70, y=0.0), np.random.default_rng(0))
         obs = env.observe()
-        gt = env.truth()
         i, j = world_to_pixel(0.64, 0.0, env.workspace)
         result = env.step(make_action("push", 0, i, j), obs.heightmaps.depth)
         assert [a.kind for a in result.anomalies] == ["left_workspace"]

@@ -1,0 +1,59 @@
+"""iosg train-dqn: self-supervised push-grasp learning, the paper's stages 1-3."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.table import Table
+
+from iosg_cli.commands.ui import console, fmt_num, fmt_rate, progress_bar
+
+
+def train_dqn_command(
+    run: Path = typer.Option(..., "--run", help="Run folder (checkpoints/<iteration>/, last, log.csv); resumed if "
+                                                "it holds a checkpoint."),
+    config: Path = typer.Option(None, "--config", help="Training config YAML (default: the shipped dqn_default.yaml)."),
+    seed: int = typer.Option(0, "--seed"),
+    device: str = typer.Option("cpu", "--device", help="cpu, or cuda when torch sees a GPU."),
+    iterations: int = typer.Option(None, "--iterations", min=1,
+                                   help="Stop after about this many more iterations (at an episode end); resume later."),
+    similarity: str = typer.Option(None, "--similarity", help="Override the config's similarity backend "
+                                                              "(e.g. oracle for the ablation or for debugging)."),
+):
+    """Train the DQN and the coordinators in the simulator (prioritised replay, target network, resumable)."""
+    from dataclasses import replace
+
+    from iosg_cli.errors import IosgError
+    from iosg_cli.train.dqn import WINDOW, prepare_run, train_dqn
+    from iosg_cli.train.dqn_config import load_config
+
+    if device.startswith("cuda"):
+        import torch
+
+        if not torch.cuda.is_available():
+            raise IosgError("torch sees no CUDA device", source="--device", fix="use --device cpu")
+    elif device != "cpu":
+        raise IosgError(f"unknown device {device!r}", source="--device", fix="use cpu or cuda")
+    cfg = load_config(config) if config else None
+    if cfg is not None and similarity:
+        cfg = replace(cfg, similarity=similarity)
+    cfg, seed = prepare_run(run, cfg, seed, config_given=config is not None or similarity is not None)
+    with progress_bar() as bar:
+        task = bar.add_task("training DQN", total=cfg.total_iterations)
+
+        def show(rec, trainer):
+            rate = (sum(trainer.grasp_window) / len(trainer.grasp_window)) if trainer.grasp_window else 0.0
+            bar.update(task, completed=rec.iteration,
+                       description=f"{rec.stage} (target grasped {100 * rate:.0f} % of last {WINDOW} grasps)")
+
+        summary = train_dqn(run, cfg, seed, device, max_iterations=iterations, progress=show)
+    table = Table(title=f"train-dqn {run}")
+    for col in ("iterations", "episodes", "stage", "grasps", f"target grasped (last {WINDOW})",
+                f"coordinator accuracy (last {WINDOW})", "median s / iteration"):
+        table.add_column(col)
+    table.add_row(str(summary["iterations"]), str(summary["episodes"]), summary["stage"] + ("" if not summary["finished"]
+                  else " (done)"), str(summary["grasps"]), fmt_rate(summary["target_grasp_rate_last_200"]),
+                  fmt_rate(summary["coordinator_accuracy_last_200"]), fmt_num(summary["median_iteration_seconds"], 3))
+    console.print(table)
+    console.print(f"checkpoints in {run / 'checkpoints'}; curves in {run / 'curves.png'}; log in {run / 'log.csv'}")

@@ -1,0 +1,179 @@
+"""The coordination half of IOSG and GTI: DQN Q-maps, domain features, the coordinator's push-or-grasp choice.
+
+One decision: build s_t = (S, I, D) from the heightmaps, run the DQN over all K
+rotations (both heads), take the best grasp pixel q_b and the best push, compute
+the five domain features (q_g, q_p, r_b, n_b, c_g) and the crop m_t around q_b,
+then grasp if the coordinator's confidence p_c >= tau, else push.
+
+* ``iosg-coordinator`` (IOSG): soft S from the similarity backend, f_a over the features and m_t.
+* ``gti-coordinator`` (GTI): S hard-thresholded into a target mask, an MLP over the five features.
+
+Both see only what a real robot has (heightmaps, S); ``feedback`` tells them whether a grasp
+held the target, for c_g.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from iosg_cli.policy.base import POLICIES, TrialContext
+from iosg_cli.types import Action, Observation, Primitive
+
+DEFAULT_BUNDLE = "zoo:coordination-default"
+
+
+@dataclass
+class Decision:
+    """Everything one decision computed (training records it; reports may show it)."""
+
+    q_push: np.ndarray          # (K, H, W)
+    q_grasp: np.ndarray         # (K, H, W)
+    push: tuple[int, int, int]  # (r, i, j) of max Q_p
+    grasp: tuple[int, int, int]  # (r, i, j) of max Q_g: the best grasp pixel q_b
+    features: np.ndarray        # (5,) q_g, q_p, r_b, n_b, c_g
+    crop: np.ndarray            # (61, 61) m_t
+    target_mask: np.ndarray     # (H, W) bool, estimated from S
+    p_c: float | None = None    # the coordinator's grasp confidence
+
+
+def similarity_input(obs: Observation, hard_threshold: float | None = None) -> np.ndarray:
+    """The S heightmap the DQN sees: soft scores, or a 0/1 mask for GTI (``hard_threshold``)."""
+    shape = obs.heightmaps.depth.shape
+    s = obs.similarity if obs.similarity is not None else np.zeros(shape, np.float32)
+    s = np.nan_to_num(np.asarray(s, np.float32), nan=0.0)
+    if hard_threshold is not None:
+        s = (s >= hard_threshold).astype(np.float32)
+    return s
+
+
+def best_index(q: np.ndarray, valid: np.ndarray | None = None) -> tuple[int, int, int]:
+    """(r, i, j) of the largest finite value of a (K, H, W) map (optionally only where ``valid``)."""
+    values = np.where(np.isfinite(q), q, -np.inf)
+    if valid is not None and valid.any():
+        values = np.where(valid[None], values, -np.inf)
+    flat = int(np.argmax(values))
+    r, i, j = np.unravel_index(flat, q.shape)
+    return int(r), int(i), int(j)
+
+
+def decide(dqn, obs: Observation, c_g: int, coordinator=None, hard_threshold: float | None = None,
+           mask_threshold: float = 0.5, device: str | None = None) -> Decision:
+    """Q-maps, q_b, the five features, m_t and (with a coordinator) p_c for one observation."""
+    from iosg_cli.models.coordinator.features import coordinator_features, estimated_target_mask, grasp_crop
+    from iosg_cli.models.dqn import build_state
+    from iosg_cli.tasks.features import border_occupancy
+
+    hms = obs.heightmaps
+    depth = np.nan_to_num(hms.depth.astype(np.float32), nan=0.0)
+    s = similarity_input(obs, hard_threshold)
+    q_push, q_grasp = dqn.q_maps(build_state(hms.color, depth, s), device=device)
+    K = q_grasp.shape[0]
+    occupied = depth > 0.01
+    grasp, push = best_index(q_grasp, occupied), best_index(q_push)
+    mask = estimated_target_mask(s, mask_threshold)
+    r_b, n_b = border_occupancy(mask, depth)
+    features = coordinator_features(float(q_grasp[grasp]), float(q_push[push]), r_b, n_b, float(c_g))
+    theta = grasp[0] * 2.0 * np.pi / K
+    crop = grasp_crop(depth, grasp[1], grasp[2], theta)
+    p_c = float(coordinator.confidence(features, crop)) if coordinator is not None else None
+    return Decision(q_push, q_grasp, push, grasp, features, crop, mask, p_c)
+
+
+def resolve_bundle(model: str | Path | None) -> Path:
+    """A folder holding dqn/ (and coordinator/, gti-coordinator/): a run, a checkpoint folder, or zoo:NAME."""
+    from iosg_cli.errors import IosgError
+
+    spec = str(model) if model else DEFAULT_BUNDLE
+    if spec.startswith("zoo:"):
+        from iosg_cli.zoo.resolve import resolve_model
+
+        folder = Path(resolve_model(spec))
+    else:
+        folder = Path(spec)
+    pointer = folder / "checkpoints" / "last"
+    if pointer.is_file():
+        folder = folder / "checkpoints" / pointer.read_text().strip()
+    if not (folder / "dqn").is_dir():
+        raise IosgError("no dqn/ checkpoint found", source=str(folder),
+                        fix="give a train-dqn run folder, one of its checkpoints/<iteration>/ folders, or a zoo name "
+                            "such as zoo:coordination-default")
+    return folder
+
+
+def load_bundle(model: str | Path | None, coordinator: str | None = "coordinator", device: str | None = None):
+    """(dqn, coordinator model or None) from a bundle folder; models in eval mode on ``device``."""
+    from iosg_cli.errors import IosgError
+    from iosg_cli.models.checkpoint import load_checkpoint
+    from iosg_cli.models.coordinator import CoordinatorModel
+    from iosg_cli.models.dqn import DQNModel
+
+    folder = resolve_bundle(model)
+    dqn = load_checkpoint(folder / "dqn", "iosg-dqn", DQNModel)
+    coord = None
+    if coordinator is not None:
+        if not (folder / coordinator).is_dir():
+            raise IosgError(f"no {coordinator}/ checkpoint in the bundle", source=str(folder),
+                            fix="train the coordinators (iosg train-dqn through stage 2, or iosg train-classifiers)")
+        coord = load_checkpoint(folder / coordinator, "iosg-coordinator", CoordinatorModel)
+    if device:
+        dqn.to(device)
+        if coord is not None:
+            coord.to(device)
+    return dqn, coord
+
+
+class CoordinatorPolicy:
+    """DQN + a coordinator: grasp at max Q_g if p_c >= tau, else push at max Q_p."""
+
+    privileged = False
+
+    def __init__(self, name: str, coordinator_folder: str, hard_threshold: float | None, model: str | None = None,
+                 tau: float | None = None, device: str | None = None):
+        self.name = name
+        self.dqn, self.coordinator = load_bundle(model, coordinator_folder, device)
+        chosen = getattr(getattr(self.coordinator, "config", None), "tau", None)
+        self.tau = float(tau if tau is not None else (chosen if chosen is not None else 0.5))
+        self.hard_threshold = hard_threshold
+        self.device = device
+        self.c_g = 0
+        self.last: Decision | None = None
+        self.K = self.dqn.config.num_rotations
+
+    def reset(self, context: TrialContext) -> None:
+        self.c_g = 0
+        self.last = None
+
+    def act(self, obs: Observation) -> Action:
+        d = decide(self.dqn, obs, self.c_g, self.coordinator, self.hard_threshold, device=self.device)
+        self.last = d
+        if d.p_c is not None and d.p_c >= self.tau:
+            return Action(Primitive.GRASP, *d.grasp, self.K)
+        return Action(Primitive.PUSH, *d.push, self.K)
+
+    def feedback(self, result) -> None:
+        """c_g: consecutive grasps that did not hold the target (a push starts the count again)."""
+        if result.action.primitive == Primitive.GRASP:
+            self.c_g = 0 if result.grasped_target else self.c_g + 1
+        else:
+            self.c_g = 0
+
+    def decision_info(self) -> dict:
+        d = self.last
+        if d is None:
+            return {}
+        return {"p_c": round(float(d.p_c), 4) if d.p_c is not None else None, "q_g": round(float(d.features[0]), 4),
+                "q_p": round(float(d.features[1]), 4)}
+
+
+@POLICIES.register("iosg-coordinator")
+def _make_iosg(model: str | None = None, tau: float | None = None, device: str | None = None, **kw):
+    return CoordinatorPolicy("iosg-coordinator", "coordinator", None, model, tau, device)
+
+
+@POLICIES.register("gti-coordinator")
+def _make_gti(model: str | None = None, tau: float | None = None, device: str | None = None,
+              threshold: float = 0.5, **kw):
+    return CoordinatorPolicy("gti-coordinator", "gti-coordinator", float(threshold), model, tau, device)

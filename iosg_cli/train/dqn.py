@@ -1,0 +1,514 @@
+"""``iosg train-dqn``: self-supervised push-grasp learning (VPG / GTI / IOSG), stages 1-3 of the paper.
+
+Every iteration is one motion in the simulator, run through the shared ``rollout`` loop:
+observe -> perceive (segment + similarity: S) -> the training policy acts -> step ->
+label the reward from simulator truth (never shown to the policy) -> store the
+transition in prioritised replay -> one TD update (Huber loss on the executed pixel and
+rotation, gamma = 0.5, target network) -> record coordinator data for every grasp.
+
+Stages (``dqn_config``): ``greedy`` (VPG: grasp if max Q_g > max Q_p, epsilon-greedy),
+``grasp-only`` (collects coordinator data; f_a and the GTI classifier learn) and
+``coordinator`` (f_a decides; DQN and f_a learn together).
+
+Run folder: ``checkpoints/<iteration>/`` (a bundle: dqn/, coordinator/, gti-coordinator/, plus
+the trainer's state: target network, optimisers, replay, RNGs) and ``last``; ``log.csv``;
+``coordinator/part-*.npz``; ``curves.png``. Checkpoints are taken at episode ends, so a
+resumed run repeats exactly what an uninterrupted one does.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import time
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+
+from iosg_cli.errors import IosgError
+from iosg_cli.fileio import atomic_write_json, atomic_write_text
+from iosg_cli.train.dqn_config import DQNTrainConfig, StageConfig
+from iosg_cli.types import Action, Primitive
+
+LOG_FIELDS = ("iteration", "stage", "episode", "primitive", "reward", "grasp_target", "loss", "epsilon", "p_c",
+              "coordinator_loss", "seconds")
+WINDOW = 200           # target-grasp success over the last 200 grasp attempts
+
+
+@dataclass
+class IterationRecord:
+    iteration: int
+    stage: str
+    episode: int
+    primitive: str
+    reward: float
+    grasp_target: int          # 1 when this grasp held the target (-1 for a push)
+    loss: float
+    epsilon: float
+    p_c: float
+    coordinator_loss: float
+    seconds: float
+
+    def row(self) -> dict:
+        return {k: getattr(self, k) for k in LOG_FIELDS}
+
+
+def _rng_state(rng: np.random.Generator) -> dict:
+    return rng.bit_generator.state
+
+
+def _set_rng_state(rng: np.random.Generator, state: dict) -> None:
+    rng.bit_generator.state = state
+
+
+class TrainingPolicy:
+    """Acts for the trainer: the DQN's Q-maps, epsilon-greedy by stage, the coordinator in stage 3."""
+
+    name = "dqn-training"
+    privileged = False
+
+    def __init__(self, trainer: "DQNTrainer"):
+        self.t = trainer
+        self.c_g = 0
+        self.last = None
+        self.random_primitive = False
+
+    def reset(self, context) -> None:
+        self.c_g, self.last = 0, None
+
+    def act(self, obs):
+        from iosg_cli.policy.coordinator import decide
+
+        t = self.t
+        stage = t.stage
+        coord = t.coordinators.get("iosg") if stage.kind == "coordinator" else None
+        d = decide(t.model, obs, self.c_g, coord, device=t.device)
+        self.last = d
+        eps = t.epsilon()
+        rng = t.rng
+        K = t.model.config.num_rotations
+        if stage.kind == "grasp-only":
+            primitive = Primitive.GRASP
+        elif rng.random() < eps:
+            primitive = Primitive.GRASP if rng.random() < 0.5 else Primitive.PUSH
+        elif stage.kind == "coordinator":
+            primitive = Primitive.GRASP if (d.p_c is not None and d.p_c >= t.config.coordinator.tau) else Primitive.PUSH
+        else:
+            primitive = Primitive.GRASP if d.features[0] > d.features[1] else Primitive.PUSH
+        scale = eps / stage.epsilon_start if stage.epsilon_start > 0 else 0.0
+        if rng.random() < stage.random_location * scale:
+            rows, cols = np.nonzero(obs.heightmaps.depth > 0.01)
+            if len(rows):
+                k = int(rng.integers(len(rows)))
+                return Action(primitive, int(rng.integers(K)), int(rows[k]), int(cols[k]), K)
+        r, i, j = d.grasp if primitive == Primitive.GRASP else d.push
+        return Action(primitive, r, i, j, K)
+
+    def feedback(self, result) -> None:
+        if result.action.primitive == Primitive.GRASP:
+            self.c_g = 0 if result.grasped_target else self.c_g + 1
+        else:
+            self.c_g = 0
+
+
+class DQNTrainer:
+    """The training run: models, optimisers, replay, RNGs and the stage schedule, resumable exactly."""
+
+    def __init__(self, run_dir: str | Path, config: DQNTrainConfig, seed: int = 0, device: str = "cpu",
+                 progress: Callable[[IterationRecord, "DQNTrainer"], None] | None = None):
+        from iosg_cli.models.dqn import DQNModel
+        from iosg_cli.train.dqn_update import DQNUpdateConfig, make_optimizer
+        from iosg_cli.train.replay import PrioritizedReplay
+
+        self.run_dir = Path(run_dir)
+        self.config = config
+        self.seed = seed
+        self.device = device
+        self.progress = progress
+        torch.manual_seed(seed)
+        self.rng = np.random.default_rng(seed)
+        self.model = DQNModel(**config.dqn).to(device)
+        self.target = DQNModel(**config.dqn).to(device)
+        self.target.load_state_dict(self.model.state_dict())
+        self.update_cfg = DQNUpdateConfig(gamma=config.gamma, lr=config.lr, batch_size=config.batch_size,
+                                          target_sync=config.target_sync)
+        self.optimizer = make_optimizer(self.model, self.update_cfg)
+        self.replay = PrioritizedReplay(config.replay_capacity, alpha=config.replay_alpha)
+        self.coordinators: dict = {}
+        self.coord_optimizers: dict = {}
+        self.coord_samples = {"features": [], "crops": [], "labels": []}
+        self.iteration = 0
+        self.episode = 0
+        self.stage_index = 0
+        self.stage_start = 0
+        self.last_checkpoint = 0
+        self.grasp_window: deque = deque(maxlen=WINDOW)
+        self.coord_window: deque = deque(maxlen=WINDOW)
+        self.recorder = None
+        self.normalised = False
+        self._iteration_started = time.perf_counter()
+
+    # ------------------------------------------------------------ schedule
+    @property
+    def stage(self) -> StageConfig:
+        return self.config.stages[self.stage_index]
+
+    def epsilon(self) -> float:
+        s = self.stage
+        frac = min(1.0, (self.iteration - self.stage_start) / max(s.iterations, 1))
+        return s.epsilon_start + (s.epsilon_end - s.epsilon_start) * frac
+
+    @property
+    def done(self) -> bool:
+        return self.stage_index >= len(self.config.stages)
+
+    # ------------------------------------------------------------ coordinator models
+    def _ensure_coordinators(self) -> None:
+        from iosg_cli.models.coordinator import CoordinatorModel
+
+        for variant in ("iosg", "gti"):
+            if variant not in self.coordinators:
+                model = CoordinatorModel(variant=variant, tau=self.config.coordinator.tau).to(self.device)
+                self.coordinators[variant] = model
+                self.coord_optimizers[variant] = torch.optim.Adam(model.parameters(), lr=self.config.coordinator.lr)
+
+    def _update_coordinators(self) -> float:
+        """A few BCE steps of f_a and the GTI classifier on random recorded grasps."""
+        cfg = self.config.coordinator
+        n = len(self.coord_samples["labels"])
+        if n < cfg.min_samples:
+            return float("nan")
+        self._ensure_coordinators()
+        feats = np.stack(self.coord_samples["features"]).astype(np.float32)
+        if not self.normalised or self.iteration % (cfg.update_every * 20) == 0:
+            mean, std = feats.mean(0), feats.std(0) + 1e-3        # normalisation from the data so far
+            for model in self.coordinators.values():
+                set_normalisation(model, mean, std)
+            self.normalised = True
+        losses = []
+        for _ in range(cfg.steps_per_update):
+            idx = self.rng.integers(n, size=min(cfg.batch_size, n))
+            f = torch.from_numpy(feats[idx]).to(self.device)
+            c = torch.from_numpy(np.stack([self.coord_samples["crops"][k] for k in idx]).astype(np.float32))
+            c = c[:, None].to(self.device)
+            y = torch.tensor([self.coord_samples["labels"][k] for k in idx], dtype=torch.float32, device=self.device)
+            for variant, model in self.coordinators.items():
+                model.train()
+                logits = model(f, c if variant == "iosg" else None)
+                loss = torch.nn.functional.binary_cross_entropy_with_logits(logits, y)
+                self.coord_optimizers[variant].zero_grad()
+                loss.backward()
+                self.coord_optimizers[variant].step()
+                model.eval()
+                if variant == "iosg":
+                    losses.append(float(loss))
+        return float(np.mean(losses))
+
+    # ------------------------------------------------------------ one transition
+    def on_step(self, tr) -> None:
+        from iosg_cli.gym_adapter import label_reward
+        from iosg_cli.train.dqn_update import sync_target, td_step
+
+        policy: TrainingPolicy = self._policy
+        d = policy.last
+        stage = self.stage
+        action = tr.action
+        obs, nxt = tr.observation, tr.next_observation
+        reward = label_reward("coordination", action, tr.result, tr.truth_before, tr.truth_after,
+                              obs.heightmaps.depth, nxt.heightmaps.depth, obs.workspace,
+                              self._push_length)
+        done = bool(tr.result.grasped_target or (tr.truth_after is not None and tr.truth_after.target_id is None))
+        self.replay.add(self._transition(obs, action, reward, nxt, done))
+        loss = float("nan")
+        if stage.learn_dqn and len(self.replay) >= self.config.batch_size:
+            idx, batch, weights = self.replay.sample(self.config.batch_size, self.rng)
+            out = td_step(self.model, self.target, self.optimizer, batch, self.update_cfg, weights)
+            self.replay.update_priorities(idx, out["td_errors"])
+            loss = float(out["loss"])
+        self.iteration += 1
+        if self.iteration % self.config.target_sync == 0:
+            sync_target(self.model, self.target)
+        grasped_target = -1
+        if action.primitive == Primitive.GRASP:
+            grasped_target = int(tr.result.grasped_target)
+            self.grasp_window.append(grasped_target)
+            if d is not None:
+                self.coord_samples["features"].append(d.features.astype(np.float32))
+                self.coord_samples["crops"].append(d.crop.astype(np.float16))
+                self.coord_samples["labels"].append(grasped_target)
+                self.recorder.add(d.features, d.crop, grasped_target, self.iteration)
+                if d.p_c is not None:
+                    self.coord_window.append(int((d.p_c >= self.config.coordinator.tau) == bool(grasped_target)))
+        coord_loss = float("nan")
+        if stage.train_coordinator and self.iteration % self.config.coordinator.update_every == 0:
+            coord_loss = self._update_coordinators()
+        rec = IterationRecord(self.iteration, stage.name, self.episode, action.primitive.value, float(reward),
+                              grasped_target, loss, round(self.epsilon(), 4),
+                              float(d.p_c) if d is not None and d.p_c is not None else float("nan"), coord_loss,
+                              round(time.perf_counter() - self._iteration_started, 4))
+        self._log.writerow(rec.row())
+        self._iteration_started = time.perf_counter()
+        if self.progress:
+            self.progress(rec, self)
+
+    def _transition(self, obs, action: Action, reward: float, nxt, done: bool) -> dict:
+        from iosg_cli.policy.coordinator import similarity_input
+
+        def parts(o):
+            return (o.heightmaps.color.astype(np.uint8),
+                    np.nan_to_num(o.heightmaps.depth, nan=0.0).astype(np.float16),
+                    similarity_input(o).astype(np.float16))
+
+        c, dep, s = parts(obs)
+        nc, nd, ns = parts(nxt)
+        return {"color": c, "depth": dep, "similarity": s,
+                "action": np.array([int(action.primitive == Primitive.GRASP), action.r, action.i, action.j], np.int64),
+                "reward": np.float32(reward), "done": np.bool_(done),
+                "next_color": nc, "next_depth": nd, "next_similarity": ns}
+
+    # ------------------------------------------------------------ the loop
+    def run(self, max_iterations: int | None = None) -> dict:
+        """Train until the schedule ends (or ``max_iterations`` more, at an episode end); checkpoint and return."""
+        from iosg_cli.perception.pipeline import make_perceiver
+        from iosg_cli.rollout import rollout
+        from iosg_cli.scene.loader import load_scene
+        from iosg_cli.sim.env import TabletopEnv
+        from iosg_cli.tasks import make_task
+        from iosg_cli.train.coordinator_data import CoordinatorRecorder
+
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        if self.recorder is None:
+            self.recorder = CoordinatorRecorder(self.run_dir)
+        perceive = make_perceiver(self.config.similarity, self.config.segmenter, self.config.similarity_model)
+        stop_at = None if max_iterations is None else self.iteration + max_iterations
+        log_path = self.run_dir / "log.csv"
+        new_log = not log_path.exists()
+        scenes: dict[str, object] = {}
+        with open(log_path, "a", newline="") as handle, TabletopEnv() as env:
+            self._push_length = env.config.primitives.push_length
+            self._log = csv.DictWriter(handle, fieldnames=LOG_FIELDS)
+            if new_log:
+                self._log.writeheader()
+            self._policy = TrainingPolicy(self)
+            while not self.done and (stop_at is None or self.iteration < stop_at):
+                stage = self.stage
+                if stage.scene not in scenes:
+                    scenes[stage.scene] = load_scene(_training_scene(stage.scene))
+                scene = scenes[stage.scene]
+                scene.max_motions = self.config.episode_motions
+                seed = int(self.rng.integers(2 ** 31))
+                self._iteration_started = time.perf_counter()
+                if stage.train_coordinator or stage.kind == "coordinator":
+                    self._ensure_coordinators()
+                rollout(env, scene, self._policy, make_task(scene), seed=seed, perceive=perceive, truth=env,
+                        num_rotations=self.model.config.num_rotations, scene_name=scene.name, on_step=self.on_step)
+                self.episode += 1
+                handle.flush()
+                if self.iteration - self.stage_start >= stage.iterations:
+                    self.stage_index += 1
+                    self.stage_start = self.iteration
+                if self.iteration - self.last_checkpoint >= self.config.checkpoint_every or self.done:
+                    self.save_checkpoint()
+        if self.iteration != self.last_checkpoint:
+            self.save_checkpoint()
+        return self.summary()
+
+    # ------------------------------------------------------------ checkpoints
+    def save_checkpoint(self) -> Path:
+        from iosg_cli.models.coordinator import save_coordinator
+        from iosg_cli.models.dqn import save_dqn
+        from iosg_cli.train.checkpoints import _optimizer_tensors, save_run_checkpoint
+        from safetensors.torch import save_file
+
+        self.recorder.flush()
+
+        def save(folder: Path) -> None:
+            save_dqn(self.model, folder / "dqn")
+            save_file({k: v.contiguous() for k, v in self.target.state_dict().items()}, str(folder / "target_dqn.safetensors"))
+            for variant, model in self.coordinators.items():
+                save_coordinator(model, folder / ("coordinator" if variant == "iosg" else "gti-coordinator"))
+                tensors, scalars = _optimizer_tensors(self.coord_optimizers[variant])
+                save_file(tensors or {"empty": torch.zeros(1)}, str(folder / f"optimizer_{variant}.safetensors"))
+                atomic_write_json(folder / f"optimizer_{variant}.json", scalars)
+            self.replay.save(folder / "replay.npz")
+            atomic_write_json(folder / "train_config.json", self.config.to_dict())
+
+        state = {"iteration": self.iteration, "episode": self.episode, "stage_index": self.stage_index,
+                 "stage_start": self.stage_start, "seed": self.seed, "rng": _rng_state(self.rng),
+                 "grasp_window": list(self.grasp_window), "coord_window": list(self.coord_window),
+                 "coordinators": sorted(self.coordinators), "normalised": self.normalised}
+        folder = save_run_checkpoint(self.run_dir, self.iteration, save, self.optimizer, state,
+                                     keep=self.config.keep_checkpoints)
+        self.last_checkpoint = self.iteration
+        self.write_curves()
+        return folder
+
+    def restore(self, folder: Path) -> None:
+        """Continue from a checkpoint folder exactly (models, optimisers, replay, RNGs, schedule)."""
+        from safetensors.torch import load_file
+
+        from iosg_cli.models.checkpoint import load_checkpoint
+        from iosg_cli.models.coordinator import CoordinatorModel
+        from iosg_cli.models.dqn import DQNModel
+        from iosg_cli.train.checkpoints import restore_optimizer
+        from iosg_cli.train.coordinator_data import CoordinatorRecorder, load_samples
+        from iosg_cli.train.replay import PrioritizedReplay
+
+        self.model.load_state_dict(load_checkpoint(folder / "dqn", "iosg-dqn", DQNModel).state_dict())
+        self.target.load_state_dict(load_file(str(folder / "target_dqn.safetensors")))
+        state = restore_optimizer(folder, self.optimizer)
+        for variant in state.get("coordinators", []):
+            sub = folder / ("coordinator" if variant == "iosg" else "gti-coordinator")
+            model = load_checkpoint(sub, "iosg-coordinator", CoordinatorModel).to(self.device)
+            self.coordinators[variant] = model
+            opt = torch.optim.Adam(model.parameters(), lr=self.config.coordinator.lr)
+            scalars = json.loads((folder / f"optimizer_{variant}.json").read_text())
+            tensors = load_file(str(folder / f"optimizer_{variant}.safetensors"))
+            opt_state = {"param_groups": scalars["param_groups"], "state": {}}
+            for idx, values in scalars["state"].items():
+                opt_state["state"][int(idx)] = dict(values)
+            for key, value in tensors.items():
+                if key.startswith("state."):
+                    _, idx, name = key.split(".", 2)
+                    opt_state["state"].setdefault(int(idx), {})[name] = value
+            opt.load_state_dict(opt_state)
+            self.coord_optimizers[variant] = opt
+        self.replay = PrioritizedReplay.load(folder / "replay.npz")
+        self.iteration, self.episode = int(state["iteration"]), int(state["episode"])
+        self.stage_index, self.stage_start = int(state["stage_index"]), int(state["stage_start"])
+        _set_rng_state(self.rng, state["rng"])
+        self.grasp_window = deque(state["grasp_window"], maxlen=WINDOW)
+        self.coord_window = deque(state["coord_window"], maxlen=WINDOW)
+        self.normalised = bool(state.get("normalised", False))
+        self.last_checkpoint = self.iteration
+        self.recorder = CoordinatorRecorder(self.run_dir, resume_iteration=self.iteration)
+        try:
+            samples = load_samples(self.run_dir, up_to_iteration=self.iteration)
+            self.coord_samples = {"features": list(samples["features"]), "crops": list(samples["crops"]),
+                                  "labels": [int(v) for v in samples["labels"]]}
+        except IosgError:
+            self.coord_samples = {"features": [], "crops": [], "labels": []}
+        _truncate_log(self.run_dir / "log.csv", self.iteration)
+
+    # ------------------------------------------------------------ reports
+    def summary(self) -> dict:
+        rows = read_log(self.run_dir / "log.csv")
+        grasps = [r for r in rows if r["primitive"] == "grasp"]
+        last = grasps[-WINDOW:]
+        return {"iterations": self.iteration, "episodes": self.episode,
+                "stage": self.config.stages[min(self.stage_index, len(self.config.stages) - 1)].name,
+                "finished": self.done, "grasps": len(grasps),
+                "target_grasp_rate_last_200": (float(np.mean([float(r["grasp_target"]) for r in last]))
+                                               if last else None),
+                "coordinator_accuracy_last_200": (float(np.mean(self.coord_window)) if self.coord_window else None),
+                "median_iteration_seconds": (float(np.median([float(r["seconds"]) for r in rows])) if rows else None)}
+
+    def write_curves(self) -> Path:
+        from iosg_cli.train.plots import dqn_curves
+
+        return dqn_curves(read_log(self.run_dir / "log.csv"), self.run_dir / "curves.png", WINDOW)
+
+
+def set_normalisation(model, mean: np.ndarray, std: np.ndarray) -> None:
+    """Feature normalisation of a coordinator (kept in its config.json)."""
+    model.config.feature_mean = [float(v) for v in mean]
+    model.config.feature_std = [float(v) for v in std]
+    model.feature_mean.copy_(torch.as_tensor(model.config.feature_mean))
+    model.feature_std.copy_(torch.as_tensor(model.config.feature_std))
+
+
+def _training_scene(name: str) -> Path:
+    path = Path(name)
+    if path.suffix in (".yaml", ".yml") or path.exists():
+        return path
+    from iosg_cli.scene.shipped import shipped_root
+
+    candidate = shipped_root() / "training" / f"{name}.yaml"
+    if not candidate.is_file():
+        raise IosgError(f"unknown training scene {name!r}", source="training config", field="stages[].scene",
+                        fix="name a scene in scenes/training/ or give a YAML file")
+    return candidate
+
+
+def read_log(path: Path) -> list[dict]:
+    if not Path(path).is_file():
+        return []
+    with open(path, newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def _truncate_log(path: Path, iteration: int) -> None:
+    """Drop log rows past ``iteration`` (written by an interrupted run after its last checkpoint)."""
+    rows = read_log(path)
+    kept = [r for r in rows if int(r["iteration"]) <= iteration]
+    if len(kept) == len(rows):
+        return
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=LOG_FIELDS)
+    writer.writeheader()
+    writer.writerows(kept)
+    atomic_write_text(path, buf.getvalue())
+
+
+RUN_MARKER = "iosg-run.json"
+
+
+def prepare_run(run_dir: str | Path, config: DQNTrainConfig | None, seed: int, config_given: bool):
+    """The config and seed of a run folder: a new run records them; a resumed run keeps its own.
+
+    A folder that exists, is not empty and was not made by ``iosg train-dqn`` is refused;
+    so is a resumed run given a different config or seed.
+    """
+    from iosg_cli.train.dqn_config import config_from_dict, load_config
+
+    run = Path(run_dir)
+    marker = run / RUN_MARKER
+    if run.exists() and not run.is_dir():
+        raise IosgError("the run folder is a file", source=str(run), fix="give a folder path for --run")
+    if marker.is_file():
+        try:
+            recorded = json.loads(marker.read_text())
+            saved = config_from_dict(recorded["config"], str(marker))
+            saved_seed = int(recorded["seed"])
+        except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
+            raise IosgError(f"the run's {RUN_MARKER} is damaged ({exc})", source=str(marker),
+                            fix="restore it, or train into a new --run folder") from None
+        if config_given and config is not None and config.to_dict() != saved.to_dict():
+            raise IosgError("this run was started with another training config", source=str(marker), field="config",
+                            fix="resume without --config, or train into a new --run folder")
+        if seed != saved_seed and config_given:
+            raise IosgError(f"this run was started with --seed {saved_seed}", source=str(marker), field="seed",
+                            fix=f"resume with --seed {saved_seed}, or train into a new --run folder")
+        return saved, saved_seed
+    if run.is_dir() and any(run.iterdir()):
+        raise IosgError("the run folder exists and was not made by 'iosg train-dqn'", source=str(run),
+                        fix="give a new or empty folder for --run (nothing in it is changed)")
+    config = config or load_config()
+    run.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(marker, {"kind": "train-dqn", "seed": seed, "config": config.to_dict()})
+    return config, seed
+
+
+def train_dqn(run_dir: str | Path, config: DQNTrainConfig, seed: int = 0, device: str = "cpu", resume: bool = True,
+              max_iterations: int | None = None, progress=None) -> dict:
+    """Train (or resume) a run; returns the summary (also written to summary.json)."""
+    from iosg_cli.train.checkpoints import last_checkpoint
+    from iosg_cli.train.coordinator_data import CoordinatorRecorder
+
+    trainer = DQNTrainer(run_dir, config, seed, device, progress)
+    folder = last_checkpoint(Path(run_dir)) if resume else None
+    if folder is not None:
+        trainer.restore(folder)
+    else:                        # a new run, or one stopped before its first checkpoint: start over cleanly
+        trainer.recorder = CoordinatorRecorder(run_dir, resume_iteration=0 if (Path(run_dir) / "coordinator").is_dir()
+                                               else None)
+        _truncate_log(Path(run_dir) / "log.csv", 0)
+    summary = trainer.run(max_iterations)
+    atomic_write_json(Path(run_dir) / "summary.json", summary)
+    return summary

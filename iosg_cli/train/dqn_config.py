@@ -1,0 +1,155 @@
+"""The training configuration of ``iosg train-dqn``: the paper's stages 1-3 as a YAML file.
+
+Every count is configurable; the shipped default (``default_config_file()``) is sized to
+finish on 2 CPU cores within the budget stated in the README. Unknown keys and bad values
+are refused with the file, the field and a fix.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+
+from iosg_cli.errors import IosgError
+
+STAGE_KINDS = ("greedy", "grasp-only", "coordinator")
+
+
+@dataclass
+class StageConfig:
+    """One stage: how actions are chosen, on which training scene, for how many iterations (motions)."""
+
+    name: str
+    kind: str = "greedy"            # greedy: max(Q_g) vs max(Q_p) (VPG); grasp-only; coordinator: p_c >= tau
+    iterations: int = 500
+    scene: str = "stage1-3-obstacles"   # training scene: shipped name (scenes/training/) or a YAML file
+    epsilon_start: float = 0.5      # chance of a random primitive, decayed linearly over the stage
+    epsilon_end: float = 0.1
+    random_location: float = 0.2    # chance (times epsilon/epsilon_start) of a random pixel on an object
+    train_coordinator: bool = False  # update f_a and the GTI classifier during this stage
+    learn_dqn: bool = True
+
+
+@dataclass
+class CoordinatorTrainConfig:
+    lr: float = 1e-3
+    batch_size: int = 32
+    update_every: int = 10          # iterations between coordinator updates
+    steps_per_update: int = 4
+    min_samples: int = 32           # no update before this many recorded grasps
+    tau: float = 0.5                # threshold used while acting in stage 3 (ROC picks the final one)
+
+
+@dataclass
+class DQNTrainConfig:
+    stages: list[StageConfig] = field(default_factory=list)
+    dqn: dict = field(default_factory=dict)              # DQNConfig overrides (trunk, width, ...)
+    gamma: float = 0.5
+    lr: float = 5e-4
+    batch_size: int = 4
+    target_sync: int = 50           # iterations between target-network copies
+    replay_capacity: int = 1500
+    replay_alpha: float = 0.6
+    episode_motions: int = 10       # a training episode ends after this many motions (or the target grasped)
+    checkpoint_every: int = 250     # a checkpoint at the first episode end after this many iterations
+    keep_checkpoints: int = 2
+    similarity: str = "tsn"         # S during training: a similarity backend (tsn, oracle, color-hist, ...)
+    segmenter: str = "depth"
+    similarity_model: str | None = None
+    coordinator: CoordinatorTrainConfig = field(default_factory=CoordinatorTrainConfig)
+
+    @property
+    def total_iterations(self) -> int:
+        return sum(s.iterations for s in self.stages)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def default_config_file() -> Path:
+    return Path(__file__).with_name("dqn_default.yaml")
+
+
+def _check_keys(raw: dict, cls, source: str, where: str) -> None:
+    known = {f.name for f in fields(cls)}
+    for key in raw:
+        if key not in known:
+            raise IosgError(f"unknown key {key!r}", source=source, field=f"{where}{key}",
+                            fix=f"use one of: {', '.join(sorted(known))}")
+
+
+def _typed(cls, raw: dict, source: str, where: str):
+    _check_keys(raw, cls, source, where)
+    values = {}
+    for f in fields(cls):
+        if f.name not in raw:
+            continue
+        value = raw[f.name]
+        default = getattr(cls, f.name, None) if not callable(getattr(cls, f.name, None)) else None
+        kind = type(default) if default is not None else None
+        if kind is bool and not isinstance(value, bool):
+            raise IosgError(f"{f.name} must be true or false, not {value!r}", source=source, field=where + f.name,
+                            fix="write true or false")
+        if kind in (int, float) and (isinstance(value, bool) or not isinstance(value, (int, float))):
+            raise IosgError(f"{f.name} must be a number, not {value!r}", source=source, field=where + f.name,
+                            fix="write a number")
+        if kind is int and float(value) != int(value):
+            raise IosgError(f"{f.name} must be a whole number, not {value!r}", source=source, field=where + f.name,
+                            fix="write a whole number")
+        values[f.name] = kind(value) if kind in (int, float) else value
+    return values
+
+
+def config_from_dict(raw: dict, source: str = "training config") -> DQNTrainConfig:
+    """Validate a parsed YAML mapping into a DQNTrainConfig."""
+    if not isinstance(raw, dict):
+        raise IosgError("the training config must be a mapping", source=source, fix="see the shipped dqn_default.yaml")
+    raw = dict(raw)
+    stages_raw = raw.pop("stages", None)
+    coord_raw = raw.pop("coordinator", {}) or {}
+    values = _typed(DQNTrainConfig, raw, source, "")
+    if not isinstance(stages_raw, list) or not stages_raw:
+        raise IosgError("no stages given", source=source, field="stages", fix="list at least one stage")
+    stages = []
+    for k, st in enumerate(stages_raw):
+        where = f"stages[{k}]."
+        if not isinstance(st, dict) or "name" not in st:
+            raise IosgError("each stage must be a mapping with a name", source=source, field=f"stages[{k}]",
+                            fix="write '- name: ...' and the stage's keys")
+        stage = StageConfig(**_typed(StageConfig, st, source, where))
+        if stage.kind not in STAGE_KINDS:
+            raise IosgError(f"unknown stage kind {stage.kind!r}", source=source, field=where + "kind",
+                            fix=f"use one of: {', '.join(STAGE_KINDS)}")
+        if stage.iterations < 1:
+            raise IosgError("iterations must be at least 1", source=source, field=where + "iterations",
+                            fix="give a positive count")
+        for name in ("epsilon_start", "epsilon_end", "random_location"):
+            if not 0.0 <= getattr(stage, name) <= 1.0:
+                raise IosgError(f"{name} must lie in [0, 1]", source=source, field=where + name, fix="give a probability")
+        stages.append(stage)
+    if not isinstance(coord_raw, dict):
+        raise IosgError("coordinator must be a mapping", source=source, field="coordinator", fix="see dqn_default.yaml")
+    coordinator = CoordinatorTrainConfig(**_typed(CoordinatorTrainConfig, coord_raw, source, "coordinator."))
+    cfg = DQNTrainConfig(stages=stages, coordinator=coordinator, **values)
+    for name in ("batch_size", "target_sync", "replay_capacity", "episode_motions", "checkpoint_every",
+                 "keep_checkpoints"):
+        if getattr(cfg, name) < 1:
+            raise IosgError(f"{name} must be at least 1", source=source, field=name, fix="give a positive count")
+    if not isinstance(cfg.dqn, dict):
+        raise IosgError("dqn must be a mapping of DQN settings", source=source, field="dqn", fix="e.g. 'dqn: {trunk: fcn}'")
+    return cfg
+
+
+def load_config(path: str | Path | None = None) -> DQNTrainConfig:
+    """Read a training config YAML (the shipped default when ``path`` is None)."""
+    import yaml
+
+    file = Path(path) if path else default_config_file()
+    if not file.is_file():
+        raise IosgError("training config not found", source=str(file), fix="give an existing YAML file")
+    try:
+        raw = yaml.safe_load(file.read_text())
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise IosgError(f"not valid YAML ({str(exc).splitlines()[0]})", source=str(file),
+                        fix="fix the YAML syntax") from None
+    return config_from_dict(raw, str(file))
