@@ -32,8 +32,9 @@ class OracleSimilarity:
     name = "oracle"
 
     def score(self, reference: Reference, segments: list[Segment]) -> np.ndarray:
-        if reference.object_id is None:
+        if reference.object_id is None and not any(s.object_id is not None for s in segments):
             raise ValueError("the oracle similarity needs the simulator's target id")
+        # with simulator ids but no target id the target has left the scene: nothing scores
         return np.array([1.0 if s.object_id == reference.object_id else 0.0 for s in segments], dtype=np.float32)
 
 

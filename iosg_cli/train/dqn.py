@@ -207,7 +207,7 @@ class DQNTrainer:
                 self.coord_optimizers[variant].step()
                 model.eval()
                 if variant == "iosg":
-                    losses.append(float(loss))
+                    losses.append(float(loss.detach()))
         return float(np.mean(losses))
 
     # ------------------------------------------------------------ one transition
@@ -259,18 +259,14 @@ class DQNTrainer:
 
     def _transition(self, obs, action: Action, reward: float, nxt, done: bool) -> dict:
         from iosg_cli.policy.coordinator import similarity_input
+        from iosg_cli.train.replay import compact_state
 
-        def parts(o):
-            return (o.heightmaps.color.astype(np.uint8),
-                    np.nan_to_num(o.heightmaps.depth, nan=0.0).astype(np.float16),
-                    similarity_input(o).astype(np.float16))
+        def state(o):
+            return compact_state(o.heightmaps.color, o.heightmaps.depth, similarity_input(o))
 
-        c, dep, s = parts(obs)
-        nc, nd, ns = parts(nxt)
-        return {"color": c, "depth": dep, "similarity": s,
+        return {"state": state(obs), "next_state": state(nxt),
                 "action": np.array([int(action.primitive == Primitive.GRASP), action.r, action.i, action.j], np.int64),
-                "reward": np.float32(reward), "done": np.bool_(done),
-                "next_color": nc, "next_depth": nd, "next_similarity": ns}
+                "reward": float(reward), "done": bool(done)}
 
     # ------------------------------------------------------------ the loop
     def run(self, max_iterations: int | None = None) -> dict:

@@ -1,0 +1,116 @@
+"""iosg train-dqn end to end: stages, run folders, exact resume after a kill, config errors."""
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from safetensors.numpy import load_file
+
+TINY = """\
+similarity: oracle
+segmenter: oracle
+episode_motions: 3
+checkpoint_every: 4
+replay_capacity: 40
+batch_size: 2
+target_sync: 5
+dqn: {width: 4, num_rotations: 8, rotate_stride: 4}
+coordinator: {min_samples: 2, batch_size: 4, update_every: 2, steps_per_update: 1}
+stages:
+  - {name: s1, kind: greedy, iterations: 5, scene: stage1-3-obstacles, epsilon_start: 0.5, epsilon_end: 0.3}
+  - {name: s2, kind: grasp-only, iterations: 3, scene: stage1-3-obstacles, train_coordinator: true}
+  - {name: s3, kind: coordinator, iterations: 3, scene: stage1-3-obstacles, train_coordinator: true}
+"""
+
+
+def iosg(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "iosg_cli", *args], capture_output=True, text=True, **kw)
+
+
+def rows(run: Path) -> list[dict]:
+    with open(run / "log.csv", newline="") as handle:
+        return [{k: v for k, v in r.items() if k != "seconds"} for r in csv.DictReader(handle)]
+
+
+def weights(run: Path) -> dict:
+    last = (run / "checkpoints" / "last").read_text().strip()
+    return load_file(str(run / "checkpoints" / last / "dqn" / "model.safetensors"))
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("tiny")
+    (folder / "tiny.yaml").write_text(TINY)
+    run = folder / "straight"
+    res = iosg("train-dqn", "--run", str(run), "--config", str(folder / "tiny.yaml"), "--seed", "3")
+    assert res.returncode == 0, res.stderr
+    return folder, run
+
+
+def test_a_run_goes_through_the_stages_and_writes_its_folder(tiny):
+    _, run = tiny
+    log = rows(run)
+    assert [r["stage"] for r in log][0] == "s1" and log[-1]["stage"] == "s3"
+    assert int(log[-1]["iteration"]) >= 11
+    assert {r["primitive"] for r in log if r["stage"] == "s2"} == {"grasp"}     # stage 2 grasps only
+    last = run / "checkpoints" / (run / "checkpoints" / "last").read_text().strip()
+    for name in ("dqn/config.json", "dqn/model.safetensors", "coordinator/config.json",
+                 "gti-coordinator/model.safetensors", "replay.npz", "optimizer.safetensors", "trainer_state.json"):
+        assert (last / name).is_file(), name
+    assert (run / "curves.png").stat().st_size > 1000 and list((run / "coordinator").glob("part-*.npz"))
+    from iosg_cli.policy.coordinator import load_bundle
+
+    dqn, coord = load_bundle(run)
+    assert dqn.config.num_rotations == 8 and coord.config.variant == "iosg"
+
+
+def test_a_killed_run_resumes_to_exactly_the_uninterrupted_result(tiny):
+    folder, straight = tiny
+    run = folder / "killed"
+    proc = subprocess.Popen([sys.executable, "-m", "iosg_cli", "train-dqn", "--run", str(run), "--config",
+                             str(folder / "tiny.yaml"), "--seed", "3"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 300
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:     # kill after the first checkpoint, mid-run
+            pointer = run / "checkpoints" / "last"
+            if pointer.is_file() and int(pointer.read_text()) >= 4 and len(rows(run)) > int(pointer.read_text()):
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, "the run ended before it could be killed"
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    res = iosg("train-dqn", "--run", str(run))
+    assert res.returncode == 0, res.stderr
+    assert rows(run) == rows(straight)
+    a, b = weights(run), weights(straight)
+    assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
+
+
+def test_bad_configs_and_foreign_folders_are_refused(tmp_path, tiny):
+    folder, straight = tiny
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(TINY.replace("kind: greedy", "kind: greedyy"))
+    res = iosg("train-dqn", "--run", str(tmp_path / "r"), "--config", str(bad))
+    assert res.returncode == 2 and "stages[0].kind" in res.stderr and "Traceback" not in res.stderr
+    assert not (tmp_path / "r").exists()
+    bad.write_text(TINY.replace("batch_size: 2", "batchsize: 2"))
+    res = iosg("train-dqn", "--run", str(tmp_path / "r"), "--config", str(bad))
+    assert res.returncode == 2 and "batchsize" in res.stderr
+    foreign = tmp_path / "mine"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("keep me")
+    res = iosg("train-dqn", "--run", str(foreign), "--config", str(folder / "tiny.yaml"))
+    assert res.returncode == 2 and "not made by" in res.stderr
+    assert sorted(p.name for p in foreign.iterdir()) == ["notes.txt"]
+    res = iosg("train-dqn", "--run", str(straight), "--config", str(folder / "tiny.yaml"), "--seed", "4")
+    assert res.returncode == 2 and "--seed 3" in res.stderr
