@@ -1,0 +1,196 @@
+"""ROC analysis of a grasp-confidence score: curve, AUC, Youden's threshold, and one picture.
+
+Decision rule everywhere: grasp iff p_c >= tau (the threshold is inclusive).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from iosg_cli.errors import IosgError
+
+
+def _checked(scores, labels, source: str | None) -> tuple[np.ndarray, np.ndarray]:
+    scores = np.asarray(scores, dtype=np.float64).ravel()
+    labels = np.asarray(labels).ravel()
+    if scores.shape != labels.shape:
+        raise IosgError(f"{scores.size} scores but {labels.size} labels", source=source,
+                        fix="give one score per labelled grasp")
+    if scores.size < 2:
+        raise IosgError(f"ROC analysis needs at least 2 samples, got {scores.size}", source=source,
+                        fix="record more grasps")
+    if not np.isfinite(scores).all():
+        bad = int((~np.isfinite(scores)).sum())
+        raise IosgError(f"{bad} of {scores.size} scores are NaN or infinite (a diverged model)", source=source,
+                        fix="score with a model that gives finite confidences")
+    if not np.isin(labels, (0, 1)).all():
+        raise IosgError("labels must be 0 (failed) or 1 (target grasped)", source=source, field="labels",
+                        fix="give binary grasp labels")
+    labels = labels.astype(np.int64)
+    positives = int(labels.sum())
+    if positives == 0 or positives == labels.size:
+        raise IosgError(f"all {labels.size} grasps have label {labels[0]}: ROC needs both successes and failures",
+                        source=source, fix="record grasps with both outcomes")
+    return scores, labels
+
+
+def roc_curve(scores, labels, source: str | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(fpr, tpr, thresholds): point k is the rule "grasp iff score >= thresholds[k]".
+
+    Thresholds are the distinct scores in decreasing order after a leading +inf (the
+    point (0, 0)); the last point is (1, 1). Tied scores make one diagonal step.
+    """
+    scores, labels = _checked(scores, labels, source)
+    order = np.argsort(-scores, kind="mergesort")
+    s, y = scores[order], labels[order]
+    last_of_value = np.r_[np.nonzero(np.diff(s))[0], s.size - 1]
+    tp = np.cumsum(y)[last_of_value]
+    fp = (last_of_value + 1) - tp
+    n_pos, n_neg = int(y.sum()), int(y.size - y.sum())
+    fpr = np.r_[0.0, fp / n_neg]
+    tpr = np.r_[0.0, tp / n_pos]
+    return fpr, tpr, np.r_[np.inf, s[last_of_value]]
+
+
+def auc(fpr, tpr) -> float:
+    """Area under the ROC curve by the trapezoid rule (a constant score gives 0.5)."""
+    fpr, tpr = np.asarray(fpr, dtype=np.float64), np.asarray(tpr, dtype=np.float64)
+    if fpr.size < 2 or not (np.isfinite(fpr).all() and np.isfinite(tpr).all()):
+        raise ValueError("auc needs at least two finite ROC points")
+    return float(np.sum(np.diff(fpr) * (tpr[1:] + tpr[:-1]) / 2.0))
+
+
+def youden_threshold(scores, labels, source: str | None = None) -> tuple[float, float]:
+    """(tau, J): the sample score maximising J = tpr - fpr for "grasp iff score >= tau".
+
+    Ties in J go to the highest such score (fewest grasps).
+    """
+    fpr, tpr, thr = roc_curve(scores, labels, source)
+    j = (tpr - fpr)[1:]                                # the +inf point grasps nothing: J = 0, never chosen
+    k = int(np.argmax(j))
+    return float(thr[1:][k]), float(j[k])
+
+
+def roc_summary(scores, labels, tau: float | None = None, source: str | None = None) -> dict:
+    """AUC, Youden tau and J, counts, and accuracy / rates at the Youden tau (and at ``tau`` if given)."""
+    fpr, tpr, _ = roc_curve(scores, labels, source)
+    s, y = _checked(scores, labels, source)
+    tau_j, j = youden_threshold(s, y, source)
+    out = {"grasps": int(y.size), "successes": int(y.sum()), "auc": auc(fpr, tpr), "tau": tau_j, "youden_j": j,
+           **{f"{k}_at_tau": v for k, v in rates_at(s, y, tau_j).items()}}
+    if tau is not None:
+        out["model_tau"] = float(tau)
+        out.update({f"{k}_at_model_tau": v for k, v in rates_at(s, y, tau).items()})
+    return out
+
+
+def rates_at(scores: np.ndarray, labels: np.ndarray, tau: float) -> dict:
+    grasp = np.asarray(scores) >= tau
+    y = np.asarray(labels).astype(bool)
+    return {"accuracy": float((grasp == y).mean()), "tpr": float(grasp[y].mean()) if y.any() else 0.0,
+            "fpr": float(grasp[~y].mean()) if (~y).any() else 0.0}
+
+
+def roc_figure(scores, labels, path: str | Path, tau: float | None = None, title: str = "",
+               source: str | None = None) -> Path:
+    """One PNG: the ROC curve (AUC, Youden point marked) beside the score / label scatter (tau as a line).
+
+    ``tau`` (e.g. a model's stored threshold) is drawn as a second line when given.
+    """
+    import cv2
+
+    s, y = _checked(scores, labels, source)
+    fpr, tpr, _ = roc_curve(s, y, source)
+    area = auc(fpr, tpr)
+    tau_j, j = youden_threshold(s, y, source)
+    panel, pad = 420, 50
+    img = np.full((panel + 2 * pad, 2 * (panel + 2 * pad), 3), 255, np.uint8)
+    font, black, blue, red, green, grey = cv2.FONT_HERSHEY_SIMPLEX, (0, 0, 0), (200, 60, 40), (40, 40, 220), \
+        (40, 150, 40), (150, 150, 150)
+
+    def text(msg, org, scale=0.45, color=black):
+        cv2.putText(img, msg, org, font, scale, color, 1, cv2.LINE_AA)
+
+    def roc_xy(x, v):
+        return int(round(pad + x * panel)), int(round(pad + (1 - v) * panel))
+
+    cv2.rectangle(img, roc_xy(0, 1), roc_xy(1, 0), black, 1)
+    cv2.line(img, roc_xy(0, 0), roc_xy(1, 1), grey, 1, cv2.LINE_AA)
+    cv2.polylines(img, [np.array([roc_xy(a, b) for a, b in zip(fpr, tpr)], np.int32)], False, blue, 2, cv2.LINE_AA)
+    k = 1 + int(np.argmax((tpr - fpr)[1:]))            # the point youden_threshold picks
+    cv2.circle(img, roc_xy(fpr[k], tpr[k]), 6, red, 2, cv2.LINE_AA)
+    text(f"ROC  AUC {area:.3f}  ({y.size} grasps, {int(y.sum())} successes)", (pad, 30))
+    text(f"Youden tau {tau_j:.3f}, J {j:.3f}", roc_xy(min(fpr[k] + 0.04, 0.55), max(tpr[k] - 0.06, 0.05)),
+         color=red)
+    text("false positive rate", (pad + panel // 2 - 70, pad + panel + 35))
+    text("0", (pad - 15, pad + panel + 15)), text("1", (pad + panel - 5, pad + panel + 15))
+    text("1", (pad - 15, pad + 5)), text("tpr", (8, pad + panel // 2))
+
+    ox = panel + 2 * pad
+    lo, hi = min(0.0, float(s.min())), max(1.0, float(s.max()))
+
+    def sc_xy(score, row):
+        return int(round(ox + pad + (score - lo) / (hi - lo) * panel)), int(round(pad + row * panel))
+
+    cv2.rectangle(img, sc_xy(lo, 0), sc_xy(hi, 1), black, 1)
+    jitter = np.random.default_rng(0).uniform(-0.12, 0.12, y.size)
+    for score, label, dy in zip(s, y, jitter):
+        cv2.circle(img, sc_xy(score, (0.25 if label else 0.75) + dy), 2, green if label else red, -1)
+    for value, color, name in ((tau_j, red, "Youden tau"), (tau, blue, "model tau")):
+        if value is not None and lo <= value <= hi:
+            cv2.line(img, sc_xy(value, 0), sc_xy(value, 1), color, 1, cv2.LINE_AA)
+            text(f"{name} {value:.3f}", (sc_xy(value, 0)[0] + 4, pad + 15 + (18 if name == "model tau" else 0)),
+                 color=color)
+    text(f"score / label{(' - ' + title) if title else ''}", (ox + pad, 30))
+    text("grasped", (ox + 2, pad + panel // 4), 0.4, green)
+    text("failed", (ox + 6, pad + 3 * panel // 4), 0.4, red)
+    text(f"{lo:g}", (ox + pad - 5, pad + panel + 15)), text(f"{hi:g}", (ox + pad + panel - 5, pad + panel + 15))
+    text("grasp confidence p_c (grasp iff p_c >= tau)", (ox + pad + panel // 2 - 150, pad + panel + 35))
+    from iosg_cli.fileio import write_png
+
+    return write_png(path, cv2.cvtColor(img, cv2.COLOR_BGR2RGB))
+
+
+def require_grasps(n: int, minimum: int, source: str | None = None) -> None:
+    """Choosing tau by ROC is refused over fewer than ``minimum`` recorded grasps."""
+    if n < minimum:
+        raise IosgError(f"{n} recorded grasps; choosing tau by ROC needs at least {minimum}", source=source,
+                        fix="record more grasps (IOSG chose tau over at least 1000), or lower --min-grasps")
+
+
+def load_scores(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """(scores, labels) from an .npz (arrays ``scores``, ``labels``) or a JSON object with those two lists."""
+    import json
+    import zipfile
+
+    path = Path(path)
+    fix = "give an .npz with arrays 'scores' and 'labels', or a JSON object {\"scores\": [...], \"labels\": [...]}"
+    if not path.is_file():
+        raise IosgError("the scores file does not exist", source=str(path), fix=fix)
+    try:
+        if path.suffix == ".json":
+            data = json.loads(path.read_text())
+            if not isinstance(data, dict):
+                raise IosgError("the JSON file is not an object", source=str(path), fix=fix)
+            data = {k: data[k] for k in ("scores", "labels") if k in data}
+        else:
+            with np.load(path, allow_pickle=False) as npz:
+                data = {k: npz[k] for k in ("scores", "labels") if k in npz.files}
+    except IosgError:
+        raise
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, UnicodeDecodeError) as exc:
+        raise IosgError(f"cannot read the scores file ({type(exc).__name__}: {exc})", source=str(path),
+                        fix=fix) from None
+    for key in ("scores", "labels"):
+        if key not in data:
+            raise IosgError(f"no {key!r} in the scores file", source=str(path), field=key, fix=fix)
+    try:
+        scores = np.asarray(data["scores"], dtype=np.float64).ravel()
+        labels = np.asarray(data["labels"], dtype=np.float64).ravel()
+    except (TypeError, ValueError):
+        raise IosgError("scores and labels must be lists of numbers", source=str(path), fix=fix) from None
+    if not np.isin(labels, (0, 1)).all():
+        raise IosgError("labels must be 0 or 1", source=str(path), field="labels", fix=fix)
+    return scores, labels.astype(np.int64)

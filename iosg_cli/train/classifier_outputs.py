@@ -1,0 +1,114 @@
+"""The output folder of ``iosg train-classifiers``: checkpoints, ROC pictures, held-out scores, metrics.json.
+
+An existing ``--out`` must be missing or empty, or, with ``force``, a previous
+output of this command (nothing but its entries, and a metrics.json naming the
+command); a folder that is, holds or lies inside the data folder is refused.
+The new output is written in a fresh folder beside ``--out`` and renamed into
+place, so it appears whole or not at all. Importing this module does not load torch.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from iosg_cli.errors import IosgError
+from iosg_cli.fileio import current_umask, is_within, json_text
+
+VARIANTS = ("iosg", "gti")
+
+
+METRICS_FILE = "metrics.json"
+FOLDERS = {"iosg": "coordinator", "gti": "gti-coordinator"}   # the names a policy bundle (dqn/ beside them) uses
+OUTPUT_ENTRIES = {*FOLDERS.values(), METRICS_FILE, *(f"roc-{v}.png" for v in VARIANTS),
+                  *(f"validation-{v}.npz" for v in VARIANTS)}
+ARRAYS = ("val_scores", "val_labels")
+COMMAND = "train-classifiers"
+
+
+def is_previous_output(folder: Path) -> bool:
+    """True for a folder ``write_outputs`` made: only its entries, and its metrics.json naming the command."""
+    entries = list(folder.iterdir())
+    if not entries or any(e.name not in OUTPUT_ENTRIES or e.is_symlink() for e in entries):
+        return False
+    try:
+        return json.loads((folder / METRICS_FILE).read_text()).get("command") == COMMAND
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def check_output_folder(out: Path, inputs: list[Path], force: bool) -> bool:
+    """Refuse an ``--out`` this command may not write; True when it replaces a previous output."""
+    target = out.expanduser().resolve()
+    for item in inputs:
+        source = Path(item).expanduser().resolve()
+        if is_within(target, source) or is_within(source, target):
+            raise IosgError(f"{out} is, holds or lies inside the data folder {item}", source="--out",
+                            fix="write the classifiers to a new folder outside the training run")
+    if out.is_symlink():
+        raise IosgError(f"{out} is a link", source="--out", fix="give a new folder")
+    if not out.exists():
+        return False
+    if not out.is_dir():
+        raise IosgError(f"{out} is a file, not a folder", source="--out", fix="give a new folder")
+    if not any(out.iterdir()):
+        return False
+    if not force:
+        raise IosgError(f"{out} exists and is not empty", source="--out",
+                        fix="give a new folder, or add --force to replace a previous train-classifiers output")
+    if not is_previous_output(out):
+        held = ", ".join(sorted(e.name for e in out.iterdir())[:5])
+        raise IosgError(f"{out} is not a previous train-classifiers output (it holds {held})", source="--out",
+                        fix="give a new folder; iosg does not delete what it did not write")
+    return True
+
+
+def write_outputs(out: Path, results: dict, meta: dict, replace: bool) -> dict:
+    """OUT/coordinator/ (f_a) and OUT/gti-coordinator/ checkpoints, roc-<variant>.png and
+    validation-<variant>.npz (scores, labels of the validation part) and metrics.json, written in a new folder renamed into place."""
+    from iosg_cli.evaluation.roc import roc_figure
+    from iosg_cli.models.coordinator import save_coordinator
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.train-"))
+    os.chmod(tmp, 0o777 & ~current_umask())
+    report = {"command": COMMAND, **meta, "results": {}}
+    try:
+        for variant, (model, metrics) in results.items():
+            save_coordinator(model, tmp / FOLDERS[variant])
+            roc_figure(metrics["val_scores"], metrics["val_labels"], tmp / f"roc-{variant}.png",
+                       tau=model.config.tau, title=f"{variant}, validation part")
+            np.savez_compressed(tmp / f"validation-{variant}.npz", scores=metrics["val_scores"],
+                                labels=metrics["val_labels"])
+            report["results"][variant] = {k: v for k, v in metrics.items() if k not in ARRAYS}
+        (tmp / METRICS_FILE).write_text(json_text(report))
+        for file in tmp.rglob("*"):          # ordinary modes (the checkpoint writer makes some files 0600)
+            os.chmod(file, (0o777 if file.is_dir() else 0o666) & ~current_umask())
+        _move_into_place(tmp, out, replace)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return report
+
+
+def _move_into_place(tmp: Path, out: Path, replace: bool) -> None:
+    """Rename the finished folder to ``out``; a previous output goes only once the new one is in place."""
+    if not replace:
+        if out.is_dir():
+            out.rmdir()                    # empty (checked)
+        os.rename(tmp, out)
+        return
+    backup = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.previous-"))
+    os.rename(out, backup / out.name)
+    try:
+        os.rename(tmp, out)
+    except BaseException:
+        os.rename(backup / out.name, out)
+        backup.rmdir()
+        raise
+    shutil.rmtree(backup, ignore_errors=True)
