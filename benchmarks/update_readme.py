@@ -80,6 +80,14 @@ def table() -> str:
                     f"{w['ms_median']:.1f} ms median, {w['ms_p90']:.1f} ms p90 | <= 20 ms | {speed['threads']} CPU threads |")
         rows.append(f"| TSN scoring of {speed['segments']} segments, reference embedding reused (as `--similarity tsn` does) | "
                     f"{c['ms_median']:.1f} ms median, {c['ms_p90']:.1f} ms p90 | <= 20 ms | {speed['threads']} CPU threads |")
+    dqn = _load("dqn.json")
+    if dqn:
+        d, t, th = dqn["decision"], dqn["td_step"], dqn["machine"]["threads"]
+        rows.append(f"| DQN decision: {dqn['rotations']} rotations x 2 heads at {dqn['heightmap']}x{dqn['heightmap']} "
+                    f"(`{dqn['model']['trunk']}`, {dqn['parameters']} parameters) | {d['ms_median']:.1f} ms median, "
+                    f"{d['ms_p90']:.1f} ms p90 | <= 40 ms | {th} CPU threads |")
+        rows.append(f"| DQN TD step, batch {t['batch']} (target forward over all rotations, backward, Adam) | "
+                    f"{t['ms_median']:.0f} ms median, {t['ms_p90']:.0f} ms p90 | - | {th} CPU threads |")
     abl = _load("tsn_ablation.json")
     if abl:
         for r in abl["results"]:

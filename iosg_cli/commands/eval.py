@@ -40,7 +40,14 @@ def eval_command(
     similarity: Optional[str] = typer.Option(None, "--similarity", help="Give policies the similarity heightmap S "
                                                                          "of this backend (tsn, color-hist, ...)."),
     segmenter: str = typer.Option("depth", "--segmenter", help="Segmenter used with --similarity."),
-    model: Optional[str] = typer.Option(None, "--model", help="Checkpoint for --similarity tsn: a folder or zoo:NAME."),
+    model: Optional[str] = typer.Option(None, "--model", help="The learned policy's models (iosg-coordinator, "
+                                                           "gti-coordinator): a train-dqn run folder, a checkpoint "
+                                                           "folder or zoo:NAME. Default: zoo:coordination-default."),
+    similarity_model: Optional[str] = typer.Option(None, "--similarity-model",
+                                                   help="Checkpoint for --similarity tsn: a folder or zoo:NAME."),
+    tau: Optional[float] = typer.Option(None, "--tau", help="Grasp threshold of a coordinator policy "
+                                                            "(default: the one its checkpoint was given by ROC)."),
+    device: str = typer.Option("cpu", "--device", help="cpu, or cuda for learned policies when torch sees a GPU."),
 ):
     """Run a policy on scenes, N trials each, with the paper's protocol; print a table and write JSON."""
     from iosg_cli.evaluation.inputs import similarity_model_inputs
@@ -49,8 +56,15 @@ def eval_command(
     from iosg_cli.fileio import check_output_file, refuse_input_as_output
     from iosg_cli.policy import POLICIES
 
-    POLICIES.get(policy)
-    if model and not similarity:
+    factory = POLICIES.get(policy)
+    learned = getattr(factory, "learned", False)
+    if model and not learned:
+        raise IosgError(f"policy {policy!r} takes no --model", source="--model",
+                        fix="use --model with iosg-coordinator or gti-coordinator; a TSN for --similarity goes to "
+                            "--similarity-model")
+    if learned and not similarity:
+        similarity = getattr(factory, "default_similarity", "tsn")      # learned policies read S
+    if similarity_model and not similarity:
         similarity = "tsn"                     # a model without a backend means the TSN
     if similarity:
         from iosg_cli.perception import SEGMENTERS, SIMILARITY
@@ -59,21 +73,42 @@ def eval_command(
         SEGMENTERS.get(segmenter)
     files = expand_scenes(scenes)
     # every check before the first trial (and before a model is downloaded)
-    refuse_input_as_output(out, [*files, *similarity_model_inputs(similarity, model)], "--out")
+    inputs = [*files, *similarity_model_inputs(similarity, similarity_model)]
+    if learned:
+        from iosg_cli.evaluation.inputs import model_inputs
+        from iosg_cli.policy.coordinator import DEFAULT_BUNDLE
+
+        inputs += model_inputs(model or DEFAULT_BUNDLE)
+    refuse_input_as_output(out, inputs, "--out")
     check_output_file(out, "--out")
     if record is not None:
         if record.exists() and not record.is_dir():
             raise IosgError(f"{record} is a file, not a folder", source="--record",
                             fix="give a folder for the step pictures")
         check_output_file(record / "step_00.png", "--record")
-    if model:
+    if similarity_model:
         from iosg_cli.models.checkpoint import load_checkpoint
         from iosg_cli.models.tsn import TSN
 
-        load_checkpoint(model, "tsn", TSN)     # resolve (and pull) once, before the workers start
+        load_checkpoint(similarity_model, "tsn", TSN)     # resolve (and pull) once, before the workers start
+    options: tuple = ()
+    if learned:
+        if device.startswith("cuda"):
+            import torch
+
+            if not torch.cuda.is_available():
+                raise IosgError("torch sees no CUDA device", source="--device", fix="use --device cpu")
+        from iosg_cli.policy.coordinator import resolve_bundle
+
+        folder = resolve_bundle(model)                   # resolve (and pull) once, before the workers start
+        factory(model=str(folder), tau=tau)              # and check that the models load
+        options = (("model", str(folder)), ("tau", tau), ("device", device))
+    elif tau is not None:
+        raise IosgError(f"policy {policy!r} has no grasp threshold", source="--tau",
+                        fix="use --tau with iosg-coordinator or gti-coordinator")
     config = EvalConfig(policy=policy, trials=trials, seed=seed, workers=workers,
                         record_dir=str(record) if record else None, max_motions=max_motions,
-                        similarity=similarity, segmenter=segmenter, model=model)
+                        similarity=similarity, segmenter=segmenter, model=similarity_model, policy_options=options)
     try:
         with progress_bar() as bar:
             task = bar.add_task(f"{policy} on {len(files)} scene(s)", total=len(files) * trials)

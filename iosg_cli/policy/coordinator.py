@@ -168,12 +168,17 @@ class CoordinatorPolicy:
                 "q_p": round(float(d.features[1]), 4)}
 
 
-@POLICIES.register("iosg-coordinator")
-def _make_iosg(model: str | None = None, tau: float | None = None, device: str | None = None, **kw):
+def _make_iosg(model: str | None = None, tau: float | None = None, device: str | None = None):
+    """IOSG: soft S, f_a over the five features and m_t."""
     return CoordinatorPolicy("iosg-coordinator", "coordinator", None, model, tau, device)
 
 
-@POLICIES.register("gti-coordinator")
-def _make_gti(model: str | None = None, tau: float | None = None, device: str | None = None,
-              threshold: float = 0.5, **kw):
+def _make_gti(model: str | None = None, tau: float | None = None, device: str | None = None, threshold: float = 0.5):
+    """GTI: S thresholded into a target mask, the five-feature classifier."""
     return CoordinatorPolicy("gti-coordinator", "gti-coordinator", float(threshold), model, tau, device)
+
+
+for _name, _factory in (("iosg-coordinator", _make_iosg), ("gti-coordinator", _make_gti)):
+    _factory.learned = True                 # takes --model; reads S (default backend below)
+    _factory.default_similarity = "tsn"
+    POLICIES.register(_name)(_factory)

@@ -102,8 +102,14 @@ class TrainingPolicy:
         else:
             primitive = Primitive.GRASP if d.features[0] > d.features[1] else Primitive.PUSH
         scale = eps / stage.epsilon_start if stage.epsilon_start > 0 else 0.0
-        if rng.random() < stage.random_location * scale:
-            rows, cols = np.nonzero(obs.heightmaps.depth > 0.01)
+        u = rng.random()
+        region = None
+        if u < stage.target_location * scale:                      # explore where S sees the target
+            region = d.target_mask
+        elif u < (stage.target_location + stage.random_location) * scale:
+            region = obs.heightmaps.depth > 0.01
+        if region is not None:
+            rows, cols = np.nonzero(region)
             if len(rows):
                 k = int(rng.integers(len(rows)))
                 return Action(primitive, int(rng.integers(K)), int(rows[k]), int(cols[k]), K)

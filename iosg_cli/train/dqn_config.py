@@ -26,6 +26,7 @@ class StageConfig:
     epsilon_start: float = 0.5      # chance of a random primitive, decayed linearly over the stage
     epsilon_end: float = 0.1
     random_location: float = 0.2    # chance (times epsilon/epsilon_start) of a random pixel on an object
+    target_location: float = 0.0    # chance (times epsilon/epsilon_start) of a random pixel where S says target
     train_coordinator: bool = False  # update f_a and the GTI classifier during this stage
     learn_dqn: bool = True
 
@@ -123,7 +124,7 @@ def config_from_dict(raw: dict, source: str = "training config") -> DQNTrainConf
         if stage.iterations < 1:
             raise IosgError("iterations must be at least 1", source=source, field=where + "iterations",
                             fix="give a positive count")
-        for name in ("epsilon_start", "epsilon_end", "random_location"):
+        for name in ("epsilon_start", "epsilon_end", "random_location", "target_location"):
             if not 0.0 <= getattr(stage, name) <= 1.0:
                 raise IosgError(f"{name} must lie in [0, 1]", source=source, field=where + name, fix="give a probability")
         stages.append(stage)

@@ -73,13 +73,13 @@ def test_scene_arguments_name_each_scene_once_and_are_validated(tmp_path):
 
 
 def test_the_model_is_an_input_and_is_fetched_only_after_the_output_checks(tmp_path):
-    """--model's files may not be --out; a zoo model that would need a download is not fetched (here it would
+    """--similarity-model's files may not be --out; a zoo model that would need a download is not fetched (here it would
     fail offline) before --out and --record are checked."""
     from iosg_cli.models.tsn import TSN, save_tsn
 
     model = save_tsn(TSN(width=8), tmp_path / "model")
     before = (model / "config.json").read_bytes()
-    res = iosg("eval", str(SCENE), "--policy", "random", "--trials", "1", "--model", str(model),
+    res = iosg("eval", str(SCENE), "--policy", "random", "--trials", "1", "--similarity-model", str(model),
                "--out", str(model / "config.json"))
     assert res.returncode == 2 and "would replace the input" in res.stderr and "Traceback" not in res.stderr
     assert (model / "config.json").read_bytes() == before and "overall" not in res.stdout
@@ -91,12 +91,12 @@ def test_the_model_is_an_input_and_is_fetched_only_after_the_output_checks(tmp_p
     env = {**os.environ, "IOSG_ZOO_REGISTRY": str(registry), "HF_HUB_OFFLINE": "1",
            "HF_HUB_CACHE": str(tmp_path / "cache")}
     for option, value in (("--out", "/proc/x.json"), ("--record", str(registry))):
-        args = ["eval", str(SCENE), "--policy", "random", "--trials", "1", "--model", "zoo:far-away",
+        args = ["eval", str(SCENE), "--policy", "random", "--trials", "1", "--similarity-model", "zoo:far-away",
                 "--out", str(tmp_path / "r.json"), option, value]
         res = subprocess.run([sys.executable, "-m", "iosg_cli", *args], capture_output=True, text=True, env=env)
         assert res.returncode == 2 and option in res.stderr and "HF_HUB_OFFLINE" not in res.stderr, res.stderr
     res = subprocess.run([sys.executable, "-m", "iosg_cli", "eval", str(SCENE), "--policy", "random", "--trials",
-                          "1", "--model", "zoo:far-away", "--out", str(tmp_path / "r.json")],
+                          "1", "--similarity-model", "zoo:far-away", "--out", str(tmp_path / "r.json")],
                          capture_output=True, text=True, env=env)
     assert res.returncode == 2 and "HF_HUB_OFFLINE" in res.stderr              # the fetch comes next
     assert not (tmp_path / "r.json").exists()

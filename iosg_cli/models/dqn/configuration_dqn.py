@@ -1,0 +1,71 @@
+"""Configuration of the push-grasp DQN (stored in the checkpoint's config.json)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+from iosg_cli.types import DEFAULT_NUM_ROTATIONS
+
+TRUNKS = ("fcn", "resnet")
+NORMS = ("none", "group")
+CONFIG_TYPE = "iosg-dqn"
+
+
+@dataclass
+class DQNConfig:
+    """Architecture of a DQN: a shared encoder over K rotations of s_t = (S, R, G, B, D), two decoders.
+
+    The input is average-pooled by ``rotate_stride`` and rotated onto a square
+    canvas large enough to hold every rotation of the heightmap (corners kept);
+    the encoder works at 1/2 and 1/4 of that canvas (``fcn``) or down to 1/16
+    (``resnet``); each decoder upsamples back to 1/2 of the canvas with
+    transposed convolutions and the Q-map is rotated back and sampled at full
+    heightmap resolution.
+
+    ``fcn`` (the default) is sized for a CPU decision: no normalisation layers,
+    so a batch of K rotations of one state and a training batch of B states
+    compute each sample alike. ``resnet`` (basic residual blocks with
+    GroupNorm, also batch-independent) is heavier; use it with a GPU, e.g.
+    ``trunk="resnet", width=32, rotate_stride=1``.
+    """
+
+    type: str = CONFIG_TYPE
+    in_channels: int = 5                 # S, R, G, B, D (see build_state)
+    num_rotations: int = DEFAULT_NUM_ROTATIONS   # K; rotation r has yaw theta = r * 2 pi / K
+    heightmap_size: int = 224            # the size it was built and benchmarked for; forward takes any H x W
+    trunk: str = "fcn"                   # fcn (CPU default) or resnet (heavier, for a GPU)
+    width: int = 16                      # channels at 1/2 of the canvas; 2x at 1/4 (4x, 8x deeper for resnet)
+    rotate_stride: int = 2               # input average-pooled by this before rotating (1 = full resolution)
+    dilations: tuple = (1, 2, 4)         # fcn: one residual 3x3 block per entry at 1/4 canvas, with this dilation
+    resnet_blocks: tuple = (2, 2, 2)     # resnet: basic blocks per stage (1/4, 1/8, 1/16 of the canvas)
+    norm: str = "none"                   # none or group (GroupNorm); resnet always uses group
+
+    def validate(self) -> "DQNConfig":
+        if self.type != CONFIG_TYPE:
+            raise ValueError(f"config type is {self.type!r}, expected {CONFIG_TYPE!r}")
+        for field, options in (("trunk", TRUNKS), ("norm", NORMS)):
+            if getattr(self, field) not in options:
+                raise ValueError(f"{field} must be one of {', '.join(options)}, got {getattr(self, field)!r}")
+        for field in ("in_channels", "num_rotations", "heightmap_size", "width", "rotate_stride"):
+            value = getattr(self, field)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"{field} must be a positive integer, got {value!r}")
+        if self.width < 4:
+            raise ValueError(f"width must be at least 4, got {self.width}")
+        self.dilations = tuple(self.dilations)
+        self.resnet_blocks = tuple(self.resnet_blocks)
+        if not all(isinstance(d, int) and d >= 1 for d in self.dilations):
+            raise ValueError(f"dilations must be positive integers, got {list(self.dilations)}")
+        if len(self.resnet_blocks) != 3 or not all(isinstance(n, int) and n >= 1 for n in self.resnet_blocks):
+            raise ValueError(f"resnet_blocks must be three positive integers, got {list(self.resnet_blocks)}")
+        return self
+
+    @property
+    def canvas_multiple(self) -> int:
+        """The rotated canvas side is a multiple of this (the encoder's total stride)."""
+        return 4 if self.trunk == "fcn" else 16
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["dilations"], d["resnet_blocks"] = list(self.dilations), list(self.resnet_blocks)
+        return d

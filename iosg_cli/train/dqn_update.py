@@ -1,0 +1,138 @@
+"""The DQN learning step of VPG / GTI: Huber loss on the executed action's Q, target network, PER weights.
+
+The Q-learning target of a transition is
+``y = r + gamma * max_a' Q_target(s', a')`` where the maximum runs over both
+primitives, all K rotations and all pixels of the target network's Q-maps on
+the next state, and is 0 when the episode ended (``done``). The loss is the
+Huber loss between y and the online network's Q at the executed primitive,
+rotation and pixel only, weighted by the prioritised replay's importance
+weights.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import torch
+from torch.nn import functional as F
+
+from iosg_cli.models.dqn.modeling_dqn import DQNModel, build_state
+from iosg_cli.train.replay import expand_state
+
+
+@dataclass
+class DQNUpdateConfig:
+    """Hyper-parameters of the DQN learning step (VPG / GTI values unless noted)."""
+
+    gamma: float = 0.5             # discount
+    lr: float = 5e-4               # Adam learning rate
+    weight_decay: float = 2e-5     # L2 weight decay, as VPG
+    huber_delta: float = 1.0
+    batch_size: int = 4
+    target_sync: int = 50          # copy the online weights to the target network every this many updates
+    grad_clip: float = 10.0        # max gradient norm; 0 disables
+    per_beta: float = 0.4          # importance-sampling exponent for the prioritised replay's weights
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def make_optimizer(model: torch.nn.Module, cfg: DQNUpdateConfig) -> torch.optim.Adam:
+    return torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+
+
+def make_target(model: DQNModel) -> DQNModel:
+    """A frozen copy of ``model`` to compute targets with."""
+    target = copy.deepcopy(model)
+    sync_target(model, target)
+    return target
+
+
+def sync_target(model: torch.nn.Module, target_model: torch.nn.Module) -> None:
+    """Copy the online weights into the target network (kept in eval mode, without gradients)."""
+    target_model.load_state_dict(model.state_dict())
+    target_model.eval()
+    for p in target_model.parameters():
+        p.requires_grad_(False)
+
+
+def _state_tensor(state) -> torch.Tensor:
+    if isinstance(state, dict):
+        return build_state(*expand_state(state))
+    return torch.as_tensor(np.asarray(state, np.float32))
+
+
+def collate(transitions: list[dict], device=None) -> dict:
+    """A batch of tensors from replay transitions (states as (5, H, W) arrays or :func:`compact_state` dicts)."""
+    def stack(key):
+        return torch.stack([_state_tensor(t[key]) for t in transitions]).to(device)
+
+    return {"state": stack("state"), "next_state": stack("next_state"),
+            "action": torch.as_tensor(np.stack([np.asarray(t["action"], np.int64) for t in transitions]),
+                                      device=device),
+            "reward": torch.as_tensor([float(t["reward"]) for t in transitions], dtype=torch.float32, device=device),
+            "done": torch.as_tensor([bool(t["done"]) for t in transitions], dtype=torch.bool, device=device)}
+
+
+@torch.no_grad()
+def td_targets(target_model: DQNModel, rewards: torch.Tensor, next_states: torch.Tensor, dones: torch.Tensor,
+               gamma: float) -> torch.Tensor:
+    """y = r + gamma * max over both heads, rotations and pixels of Q_target(s'); y = r where done. Shape (B,)."""
+    rewards = torch.as_tensor(rewards, dtype=torch.float32)
+    dones = torch.as_tensor(dones, dtype=torch.bool, device=rewards.device)
+    future = torch.zeros_like(rewards)
+    live = torch.nonzero(~dones).flatten()
+    if live.numel():
+        was_training = target_model.training
+        target_model.eval()
+        q_push, q_grasp = target_model(next_states[live.to(next_states.device)].float())
+        target_model.train(was_training)
+        best = torch.maximum(q_push.flatten(1).amax(1), q_grasp.flatten(1).amax(1))
+        future[live] = best.to(future.device, future.dtype)
+    return rewards + gamma * future
+
+
+def executed_q(model: DQNModel, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+    """Q of each executed action (primitive, r, i, j): (B,), with gradients (one rotation per state)."""
+    actions = actions.long()
+    q_push, q_grasp = model(states, rotations=actions[:, 1])
+    rows = torch.arange(actions.shape[0], device=q_push.device)
+    i, j = actions[:, 2].to(q_push.device), actions[:, 3].to(q_push.device)
+    return torch.where(actions[:, 0].to(q_push.device) == 0, q_push[rows, i, j], q_grasp[rows, i, j])
+
+
+def td_step(model: DQNModel, target_model: DQNModel, optimizer: torch.optim.Optimizer, batch: dict,
+            cfg: DQNUpdateConfig, weights=None) -> dict:
+    """One gradient step: {'loss': float, 'td_errors': (B,) y - Q, 'q': (B,), 'target': (B,)}.
+
+    ``batch`` is a dict of tensors (see :func:`collate`) or the list of
+    transitions :meth:`PrioritizedReplay.sample` gives. ``weights`` are the
+    replay's importance weights (default 1); the loss is the weighted mean of
+    Huber(Q(s, a) - y) over the batch.
+    """
+    device = model.device
+    if isinstance(batch, (list, tuple)):
+        batch = collate(list(batch), device)
+    states = batch["state"].to(device)
+    actions = torch.as_tensor(batch["action"]).to(device)
+    h, w = states.shape[-2:]
+    i, j = actions[:, 2], actions[:, 3]
+    if bool((i < 0).any() or (i >= h).any() or (j < 0).any() or (j >= w).any()):
+        raise ValueError(f"action pixels must lie inside the {h}x{w} heightmap")
+    y = td_targets(target_model, torch.as_tensor(batch["reward"], dtype=torch.float32).to(device),
+                   batch["next_state"].to(device), torch.as_tensor(batch["done"]).to(device), cfg.gamma)
+    model.train()
+    q = executed_q(model, states, actions)
+    per_sample = F.huber_loss(q, y, reduction="none", delta=cfg.huber_delta)
+    wt = torch.ones_like(per_sample) if weights is None else torch.as_tensor(np.asarray(weights), dtype=torch.float32,
+                                                                             device=device)
+    loss = (per_sample * wt).mean()
+    optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    if cfg.grad_clip > 0:
+        torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
+    optimizer.step()
+    return {"loss": float(loss.detach()), "td_errors": (y - q.detach()).cpu().numpy().astype(np.float32),
+            "q": q.detach().cpu().numpy().astype(np.float32), "target": y.cpu().numpy().astype(np.float32)}
