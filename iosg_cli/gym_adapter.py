@@ -6,9 +6,8 @@
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
 
 Observations are what a real robot has (heightmaps, the similarity map S, the reference
-picture); rewards are labelled from the task and the simulator's truth (``label_reward``,
-DESIGN.md "Rewards"), never shown to the policy. ``label_reward`` is pure numpy, for any
-training loop that labels its own transitions.
+picture); rewards are labelled from the task and the simulator's truth
+(``iosg_cli.tasks.rewards.label_reward``, DESIGN.md "Rewards"), never shown to the policy.
 """
 
 from __future__ import annotations
@@ -21,71 +20,16 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from iosg_cli.env import StepResult
 from iosg_cli.errors import IosgError
-from iosg_cli.tasks.rewards import (SceneFeatures, coordination_push_reward, explorer_reward, grasp_reward,
-                                    path_crosses, push_path_pixels, scene_features)
-from iosg_cli.types import DEFAULT_NUM_ROTATIONS, Action, GroundTruth, Primitive, Workspace
+from iosg_cli.tasks.rewards import label_reward, target_moved, visible_target  # noqa: F401  (re-exported)
+from iosg_cli.types import DEFAULT_NUM_ROTATIONS, Action, Primitive
 
 ENV_ID = "iosg/Tabletop-v0"
 PRIMITIVES = (Primitive.PUSH, Primitive.GRASP)      # action[0]: 0 push, 1 grasp
 RENDER_MODES = ("rgb_array",)
 RESET_TRIES = 5          # fresh draws before reset gives up on a scene that does not load or starts solved
-MOVED_PX = 2.0           # 'the target moved': its visible centroid moved this far (pixels) ...
-MOVED_AREA_PX = 20       # ... or its visible area changed by this many pixels
-
-
 class ActionError(IosgError, ValueError):
     """An action outside the action space."""
-
-
-# ---------------------------------------------------------------------------- reward labelling (pure)
-def target_moved(before: SceneFeatures, after: SceneFeatures, shift_px: float = MOVED_PX,
-                 area_px: int = MOVED_AREA_PX) -> bool:
-    """The visible target's centroid moved by ``shift_px`` or its visible area changed by ``area_px``."""
-    if abs(after.visible_px - before.visible_px) >= area_px:
-        return True
-    if before.target_center is None or after.target_center is None:
-        return False
-    return float(np.hypot(after.target_center[0] - before.target_center[0],
-                          after.target_center[1] - before.target_center[1])) >= shift_px
-
-
-def visible_target(truth: GroundTruth) -> np.ndarray:
-    """Heightmap cells where the camera sees the target (the target mask g_t)."""
-    if truth.target_id is None:
-        return np.zeros(truth.seg_heightmap.shape, bool)
-    return truth.seg_heightmap == truth.target_id
-
-
-def label_reward(task_kind: str, action: Action, result: StepResult, truth_before: GroundTruth,
-                 truth_after: GroundTruth, depth_before: np.ndarray, depth_after: np.ndarray,
-                 workspace: Workspace, push_length: float) -> float:
-    """The reward of one motion (DESIGN.md), from simulator truth before and after it.
-
-    Coordination and search-and-grasp: a grasp earns 1 if it held the target, 0.5 if its pixel lies
-    in the visible target mask before the motion, else 0; a push earns 0.5 if the border occupancy
-    r_b drops by 0.1, 0.25 if its path crosses the target mask and the target moved, else 0.
-    Exploration: ``explorer_reward`` for either primitive (a grasp's path crosses nothing).
-    ``push_length`` is the push's travel in metres (the simulator's ``PrimitiveConfig.push_length``).
-    """
-    from iosg_cli.tasks.task import TASK_TYPES
-
-    if task_kind not in TASK_TYPES:
-        raise ValueError(f"unknown task kind {task_kind!r}; expected one of {', '.join(TASK_TYPES)}")
-    mask = visible_target(truth_before)
-    before = scene_features(truth_before, np.nan_to_num(np.asarray(depth_before, np.float32), nan=0.0))
-    after = scene_features(truth_after, np.nan_to_num(np.asarray(depth_after, np.float32), nan=0.0))
-    crosses = False
-    if action.primitive == Primitive.PUSH:
-        start, end = push_path_pixels(action.i, action.j, action.theta, push_length, workspace.resolution)
-        crosses = path_crosses(mask, start, end)
-    if task_kind == "exploration":
-        return float(explorer_reward(before, after, crosses))
-    if action.primitive == Primitive.PUSH:
-        return float(coordination_push_reward(before, after, crosses, target_moved(before, after)))
-    inside = 0 <= action.i < mask.shape[0] and 0 <= action.j < mask.shape[1] and bool(mask[action.i, action.j])
-    return float(grasp_reward(result.grasped_target, inside))
 
 
 # ---------------------------------------------------------------------------- scenes

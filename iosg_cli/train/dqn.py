@@ -21,7 +21,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import math
 import time
 from collections import deque
 from dataclasses import dataclass
@@ -218,7 +217,7 @@ class DQNTrainer:
 
     # ------------------------------------------------------------ one transition
     def on_step(self, tr) -> None:
-        from iosg_cli.gym_adapter import label_reward
+        from iosg_cli.tasks.rewards import label_reward
         from iosg_cli.train.dqn_update import sync_target, td_step
 
         policy: TrainingPolicy = self._policy

@@ -22,27 +22,35 @@ coordinator:
 stages:
   - name: stage1-3-obstacles     # random drops of 3 obstacles + 7 potential targets, epsilon-greedy
     kind: greedy
-    iterations: 1200
+    iterations: 1000
     scene: stage1-3-obstacles
     epsilon_start: 0.5
     epsilon_end: 0.2
+    target_location: 0.4         # exploring: a random pixel where S sees the target (else one on any object)
+    random_location: 0.2
   - name: stage1-8-obstacles     # then 8 obstacles
     kind: greedy
-    iterations: 1500
+    iterations: 1200
     scene: stage1-8-obstacles
-    epsilon_start: 0.3
+    epsilon_start: 0.4
     epsilon_end: 0.1
+    target_location: 0.3
+    random_location: 0.2
   - name: stage2-grasp-only      # grasps only: coordinator data (features, m_t, labels); f_a learns
     kind: grasp-only
     iterations: 800
     scene: stage1-8-obstacles
-    epsilon_start: 0.1
-    epsilon_end: 0.05
+    epsilon_start: 0.2
+    epsilon_end: 0.1
+    target_location: 0.3
+    random_location: 0.1
     train_coordinator: true
   - name: stage3-coordinator     # the coordinator acts; DQN and f_a learn together
     kind: coordinator
-    iterations: 1200
+    iterations: 1000
     scene: stage1-8-obstacles
     epsilon_start: 0.1
-    epsilon_end: 0.02
+    epsilon_end: 0.05
+    target_location: 0.2
+    random_location: 0.1
     train_coordinator: true

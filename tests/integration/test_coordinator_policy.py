@@ -1,0 +1,87 @@
+"""From Q-maps to motions: a Q peak at (r, i, j) becomes the world pose and yaw the simulator executes."""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from iosg_cli.geometry import action_pose, pixel_to_world, world_to_pixel
+from iosg_cli.policy.coordinator import best_index, decide
+from iosg_cli.scene.schema import ObjectSpec, Scene
+from iosg_cli.sim.env import TabletopEnv
+from iosg_cli.types import Action, Primitive
+
+K = 16
+
+
+@dataclass
+class _Config:
+    num_rotations: int = K
+
+
+class PeakQ:
+    """Fixed Q-maps with one peak per head: stands in for a trained network to test the action mapping."""
+
+    config = _Config()
+
+    def __init__(self, shape, push=None, grasp=None):
+        self.q_push = np.zeros((K, *shape), np.float32)
+        self.q_grasp = np.zeros((K, *shape), np.float32)
+        if push:
+            self.q_push[push] = 1.0
+        if grasp:
+            self.q_grasp[grasp] = 1.0
+
+    def q_maps(self, state, device=None):
+        assert tuple(state.shape) == (5, *self.q_push.shape[1:])
+        return self.q_push, self.q_grasp
+
+
+def cube_scene(x=0.5, y=0.0, yaw=0.0):
+    return Scene(name="cube", task="coordination", objects=[
+        ObjectSpec(name="cube", shape="cuboid", color=(1, 0, 0), position=(x, y, 0.017), orientation=(0, 0, yaw),
+                   target=True)])
+
+
+@pytest.mark.parametrize("r,i,j", [(0, 10, 20), (5, 111, 3), (15, 223, 223), (8, 0, 0)])
+def test_peak_index_becomes_that_action_and_pose(r, i, j):
+    from iosg_cli.types import Workspace
+
+    ws = Workspace()
+    q = np.random.default_rng(0).uniform(0, 0.5, (K, 224, 224))
+    q[r, i, j] = 2.0
+    assert best_index(q) == (r, i, j)
+    action = Action(Primitive.GRASP, r, i, j, K)
+    pos, yaw = action_pose(action, np.zeros((224, 224), np.float32), ws)
+    assert pos[:2] == pytest.approx(pixel_to_world(i, j, ws)) and yaw == pytest.approx(r * 2 * math.pi / K)
+    q[r, i, j] = np.nan                                # a NaN never wins
+    assert best_index(q) != (r, i, j)
+
+
+def test_grasp_peak_on_the_cuboid_across_its_narrow_axis_lifts_it():
+    with TabletopEnv() as env:
+        obs = env.reset(cube_scene(yaw=0.3), 0)
+        x, y, _ = env.pose(env.target.body)[0]
+        i, j = world_to_pixel(x, y, obs.workspace)
+        r = int(round((0.3 + math.pi / 2) / (2 * math.pi / K))) % K     # jaws close across the 4 cm side
+        d = decide(PeakQ(obs.heightmaps.depth.shape, push=(0, 5, 5), grasp=(r, i, j)), obs, c_g=0)
+        assert d.grasp == (r, i, j) and d.push == (0, 5, 5)
+        result = env.step(Action(Primitive.GRASP, *d.grasp, K))
+    assert result.grasped_target
+
+
+@pytest.mark.parametrize("r", [0, 4, 10])
+def test_push_peak_behind_the_block_moves_it_along_the_rotation(r):
+    theta = r * 2 * math.pi / K
+    with TabletopEnv() as env:
+        obs = env.reset(cube_scene(), 0)
+        start = np.array(env.pose(env.target.body)[0])
+        behind = start[:2] - 0.05 * np.array([math.cos(theta), math.sin(theta)])
+        i, j = world_to_pixel(*behind, obs.workspace)
+        d = decide(PeakQ(obs.heightmaps.depth.shape, push=(r, i, j)), obs, c_g=0)
+        env.step(Action(Primitive.PUSH, *d.push, K))
+        moved = np.array(env.pose(env.target.body)[0])[:2] - start[:2]
+    assert np.linalg.norm(moved) > 0.02
+    direction = moved / np.linalg.norm(moved)
+    assert direction @ np.array([math.cos(theta), math.sin(theta)]) > 0.9
