@@ -25,7 +25,6 @@ from typing import Callable
 import numpy as np
 
 from iosg_cli.env import describe_anomalies  # noqa: F401  (re-exported for reports)
-from iosg_cli.rollout import decision_info  # noqa: F401
 from iosg_cli.scene.loader import load_scene
 from iosg_cli.types import DEFAULT_NUM_ROTATIONS
 
@@ -97,10 +96,9 @@ def run_trial(scene_file: str, trial: int, config: EvalConfig) -> TrialResult:
     record = Path(config.record_dir) / scene.name / f"trial_{trial:03d}" if config.record_dir else None
     perceive = make_perceiver(config.similarity, config.segmenter, config.model)
     with TabletopEnv() as env:
-        on_observation = None
-        if record is not None:
-            def on_observation(k, obs, action):
-                write_step(record, k, obs, action, env.config.primitives.push_length)
+        push_length = env.config.primitives.push_length
+        on_observation = (None if record is None else
+                          lambda k, obs, action: write_step(record, k, obs, action, push_length))
         episode = rollout(env, scene, policy, make_task(scene), seed=np.random.default_rng(seed), perceive=perceive,
                           truth=env, num_rotations=config.num_rotations, on_observation=on_observation)
     return TrialResult(scene.name, str(scene_file), scene.task, trial, seed, episode.success, episode.motions,
@@ -120,10 +118,16 @@ def _exit_when_orphaned(parent: int, interval: float = 0.25) -> None:
             os._exit(1)
 
 
-def _worker_init(parent: int):
-    """Workers leave SIGINT to their parent (which stops them) and exit if the parent disappears."""
+def _worker_init(parent: int, threads: int = 1):
+    """Workers leave SIGINT to their parent (which stops them) and exit if the parent disappears.
+
+    Each worker's math libraries (torch, OpenMP) get ``threads`` threads, the cores shared out
+    between the workers: oversubscribed threads make a learned policy many times slower.
+    """
     from iosg_cli.sim.client import mute_native_stdout
 
+    for name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[name] = str(threads)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     threading.Thread(target=_exit_when_orphaned, args=(parent,), daemon=True, name="orphan-watch").start()
     mute_native_stdout()
@@ -180,8 +184,9 @@ def run_evaluation(scene_files: list[Path], config: EvalConfig,
             return results
         import multiprocessing as mp
 
+        threads = max(1, (os.cpu_count() or 1) // config.workers)
         pool = ProcessPoolExecutor(max_workers=config.workers, mp_context=mp.get_context("spawn"),
-                                   initializer=_worker_init, initargs=(os.getpid(),))
+                                   initializer=_worker_init, initargs=(os.getpid(), threads))
         try:
             futures = [pool.submit(_run_job, job) for job in jobs]   # not map: it cancels futures the pool
             for future in futures:                                   # then fails to mark broken

@@ -158,6 +158,8 @@ class DQNTrainer:
         self.recorder = None
         self.normalised = False
         self._iteration_started = time.perf_counter()
+        self.wall_before = 0.0                      # wall seconds of earlier sessions of this run
+        self._wall_start = time.perf_counter()
 
     # ------------------------------------------------------------ schedule
     @property
@@ -343,7 +345,8 @@ class DQNTrainer:
         state = {"iteration": self.iteration, "episode": self.episode, "stage_index": self.stage_index,
                  "stage_start": self.stage_start, "seed": self.seed, "rng": _rng_state(self.rng),
                  "grasp_window": list(self.grasp_window), "coord_window": list(self.coord_window),
-                 "coordinators": sorted(self.coordinators), "normalised": self.normalised}
+                 "coordinators": sorted(self.coordinators), "normalised": self.normalised,
+                 "wall_seconds": self.wall_seconds()}
         folder = save_run_checkpoint(self.run_dir, self.iteration, save, self.optimizer, state,
                                      keep=self.config.keep_checkpoints)
         self.last_checkpoint = self.iteration
@@ -387,6 +390,7 @@ class DQNTrainer:
         self.grasp_window = deque(state["grasp_window"], maxlen=WINDOW)
         self.coord_window = deque(state["coord_window"], maxlen=WINDOW)
         self.normalised = bool(state.get("normalised", False))
+        self.wall_before, self._wall_start = float(state.get("wall_seconds", 0.0)), time.perf_counter()
         self.last_checkpoint = self.iteration
         self.recorder = CoordinatorRecorder(self.run_dir, resume_iteration=self.iteration)
         try:
@@ -398,6 +402,10 @@ class DQNTrainer:
         _truncate_log(self.run_dir / "log.csv", self.iteration)
 
     # ------------------------------------------------------------ reports
+    def wall_seconds(self) -> float:
+        """Wall time of the run so far, all sessions together (up to the last checkpoint of killed ones)."""
+        return self.wall_before + time.perf_counter() - self._wall_start
+
     def summary(self) -> dict:
         rows = read_log(self.run_dir / "log.csv")
         grasps = [r for r in rows if r["primitive"] == "grasp"]
@@ -408,7 +416,8 @@ class DQNTrainer:
                 "target_grasp_rate_last_200": (float(np.mean([float(r["grasp_target"]) for r in last]))
                                                if last else None),
                 "coordinator_accuracy_last_200": (float(np.mean(self.coord_window)) if self.coord_window else None),
-                "median_iteration_seconds": (float(np.median([float(r["seconds"]) for r in rows])) if rows else None)}
+                "median_iteration_seconds": (float(np.median([float(r["seconds"]) for r in rows])) if rows else None),
+                "wall_hours": round(self.wall_seconds() / 3600.0, 3)}
 
     def write_curves(self) -> Path:
         from iosg_cli.train.plots import dqn_curves

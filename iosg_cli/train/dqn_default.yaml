@@ -22,7 +22,7 @@ coordinator:
 stages:
   - name: stage1-3-obstacles     # random drops of 3 obstacles + 7 potential targets, epsilon-greedy
     kind: greedy
-    iterations: 1000
+    iterations: 700
     scene: stage1-3-obstacles
     epsilon_start: 0.5
     epsilon_end: 0.2
@@ -30,7 +30,7 @@ stages:
     random_location: 0.2
   - name: stage1-8-obstacles     # then 8 obstacles
     kind: greedy
-    iterations: 1200
+    iterations: 900
     scene: stage1-8-obstacles
     epsilon_start: 0.4
     epsilon_end: 0.1
@@ -38,7 +38,7 @@ stages:
     random_location: 0.2
   - name: stage2-grasp-only      # grasps only: coordinator data (features, m_t, labels); f_a learns
     kind: grasp-only
-    iterations: 800
+    iterations: 600
     scene: stage1-8-obstacles
     epsilon_start: 0.2
     epsilon_end: 0.1
@@ -47,7 +47,7 @@ stages:
     train_coordinator: true
   - name: stage3-coordinator     # the coordinator acts; DQN and f_a learn together
     kind: coordinator
-    iterations: 1000
+    iterations: 800
     scene: stage1-8-obstacles
     epsilon_start: 0.1
     epsilon_end: 0.05
