@@ -88,6 +88,31 @@ def table() -> str:
                     f"{d['ms_p90']:.1f} ms p90 | <= 40 ms | {th} CPU threads |")
         rows.append(f"| DQN TD step, batch {t['batch']} (target forward over all rotations, backward, Adam) | "
                     f"{t['ms_median']:.0f} ms median, {t['ms_p90']:.0f} ms p90 | - | {th} CPU threads |")
+    coord = _load("coordination.json")
+    if coord:
+        th = coord["machine"]["threads"]
+        for variant, d in coord["decision"].items():
+            rows.append(f"| one {variant} coordinator decision (perception excluded: s_t, DQN over all rotations and both "
+                        f"heads, features, m_t, {'f_a' if variant == 'iosg' else 'five-feature MLP'}) | "
+                        f"{d['ms_median']:.1f} ms median, {d['ms_p90']:.1f} ms p90 | <= 50 ms | {th} CPU threads |")
+        t = coord.get("training")
+        if t:
+            rows.append(f"| one `train-dqn` iteration (motion, perception with the TSN, TD update), run `{t['run']}` | "
+                        f"{t['s_median']:.3f} s median, {t['s_p90']:.3f} s p90 ({t['iterations']} iterations) | "
+                        f"<= 0.8 s | 2 CPU cores |")
+            if t.get("wall_hours") is not None:
+                rows.append(f"| the shipped model's whole `train-dqn` run | {t['wall_hours']:.2f} h wall | <= 2 h | "
+                            f"2 CPU cores |")
+    bar = {"coordination": ">= 90 %, <= 3.0 motions", "confusing": ">= 85 %"}
+    for group in ("coordination", "confusing"):
+        for policy in ("iosg-coordinator", "gti-coordinator"):
+            res = _load(f"eval_{policy}_{group}.json")
+            if not res:
+                continue
+            st = res["overall"]
+            rows.append(f"| `iosg eval {group} --policy {policy} --trials {res['trials_per_case']}` (shipped model) | "
+                        f"{100 * st['success_rate']:.1f} % success, {st['mean_motions']:.2f} motions "
+                        f"({st['valid_trials']} valid trials) | {bar[group]} | 2 CPU cores |")
     abl = _load("tsn_ablation.json")
     if abl:
         for r in abl["results"]:

@@ -131,7 +131,7 @@ def rollout(env: Environment, scene, policy, task, *, seed: int | np.random.Gene
             summary.update({"visible_target_px": after.visible_px, "border_occupancy": round(after.r_b, 4),
                             "objects_on_target": after.on_top, "visible_before": before.visible_px})
         if info:
-            summary["lookahead"] = info
+            summary["decision"] = info        # the policy's decision_info(): look-ahead tries, p_c, ...
         episode.steps.append(summary)
         if "lookahead_tries" in info:
             episode.lookahead_tries = (episode.lookahead_tries or 0) + int(info["lookahead_tries"])

@@ -85,3 +85,36 @@ def test_push_peak_behind_the_block_moves_it_along_the_rotation(r):
     assert np.linalg.norm(moved) > 0.02
     direction = moved / np.linalg.norm(moved)
     assert direction @ np.array([math.cos(theta), math.sin(theta)]) > 0.9
+
+
+def iosg(*args):
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "iosg_cli", *args], capture_output=True, text=True)
+
+
+def test_eval_runs_the_shipped_coordinators_on_one_scene(tmp_path):
+    import json
+
+    for policy in ("iosg-coordinator", "gti-coordinator"):
+        out = tmp_path / f"{policy}.json"
+        res = iosg("eval", "coordination-01", "--policy", policy, "--trials", "1", "--out", str(out))
+        assert res.returncode == 0, res.stderr
+        report = json.loads(out.read_text())
+        steps = report["trial_results"][0]["steps"]
+        assert report["policy"] == policy and 1 <= len(steps) <= 5 and report["trial_results"][0]["valid"]
+        assert all(0.0 <= s["decision"]["p_c"] <= 1.0 for s in steps)
+        assert all(s["action"]["num_rotations"] == 16 for s in steps)
+
+
+def test_learned_policy_options_are_checked(tmp_path):
+    res = iosg("eval", "coordination-01", "--policy", "heuristic", "--model", "zoo:coordination-default",
+               "--out", str(tmp_path / "r.json"))
+    assert res.returncode == 2 and "takes no --model" in res.stderr
+    res = iosg("eval", "coordination-01", "--policy", "random", "--tau", "0.5", "--out", str(tmp_path / "r.json"))
+    assert res.returncode == 2 and "--tau" in res.stderr
+    res = iosg("eval", "coordination-01", "--policy", "iosg-coordinator", "--model", str(tmp_path),
+               "--out", str(tmp_path / "r.json"))
+    assert res.returncode == 2 and "no dqn/ checkpoint" in res.stderr and "Traceback" not in res.stderr
+    assert not (tmp_path / "r.json").exists()
