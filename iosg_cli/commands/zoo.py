@@ -69,7 +69,7 @@ def info(name: str = typer.Argument(...)):
 def pull(name: str = typer.Argument(...), revision: Optional[str] = typer.Option(None, "--revision")):
     """Download an entry into the Hugging Face cache (nothing is fetched if a verified copy is cached)."""
     from iosg_cli.zoo.registry import get_entry
-    from iosg_cli.zoo.resolve import check_hashes, cached_files, download
+    from iosg_cli.zoo.resolve import check_hashes, cached_files, download, entry_folder
 
     e = get_entry(name)
     files = cached_files(e, revision)
@@ -80,7 +80,7 @@ def pull(name: str = typer.Argument(...), revision: Optional[str] = typer.Option
             files = download(e, revision, progress=lambda f: bar.advance(task))
         where = "downloaded"
     check_hashes(e, files, where)
-    console.print(f"{name}: {len(files)} file(s) verified ({where}) in {Path(files['config.json']).parent}")
+    console.print(f"{name}: {len(files)} file(s) verified ({where}) in {entry_folder(e, files)}")
 
 
 @app.command("verify")
@@ -112,13 +112,15 @@ def export(run_dir: Path = typer.Argument(..., help="Training run folder (or a c
            out: Path = typer.Option(..., "--out", "-o", help="New (or empty) folder to write."),
            license: str = typer.Option("MIT", "--license"),
            force: bool = typer.Option(False, "--force", help="Replace a previous export at --out (a folder holding "
-                                                             "only the four export files); nothing else is deleted.")):
-    """Make a zoo-ready folder: config.json, model.safetensors, README model card, registry snippet.
+                                                             "only an export's own files); nothing else is deleted.")):
+    """Make a zoo-ready folder: weights, README model card, registry snippet (registry-entry.yaml).
 
+    A TSN run or checkpoint gives config.json + model.safetensors; a train-dqn run or checkpoints/<iteration>/
+    folder gives a bundle (dqn/, coordinator/, gti-coordinator/, curves.png), without the trainer's files.
     An existing --out must be empty, or a previous export with --force; a folder that is or holds the run is refused.
     """
     from iosg_cli.zoo.export import export_run
 
     folder = export_run(run_dir, name, out, license, force=force)
-    console.print(f"wrote {folder} (config.json, model.safetensors, README.md, registry-entry.yaml); publish with "
-                  f"'huggingface-cli upload YOUR-ORG/{name} {folder}'")
+    written = ", ".join(sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file()))
+    console.print(f"wrote {folder} ({written}); publish with 'huggingface-cli upload YOUR-ORG/{name} {folder}'")

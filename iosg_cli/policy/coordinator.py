@@ -5,11 +5,12 @@ rotations (both heads), take the best grasp pixel q_b and the best push, compute
 the five domain features (q_g, q_p, r_b, n_b, c_g) and the crop m_t around q_b,
 then grasp if the coordinator's confidence p_c >= tau, else push.
 
-* ``iosg-coordinator`` (IOSG): soft S from the similarity backend, f_a over the features and m_t.
-* ``gti-coordinator`` (GTI): S hard-thresholded into a target mask, an MLP over the five features.
+* ``iosg-coordinator`` (IOSG): f_a over the five features and m_t.
+* ``gti-coordinator`` (GTI): an MLP over the five features only.
 
-Both see only what a real robot has (heightmaps, S); ``feedback`` tells them whether a grasp
-held the target, for c_g.
+Both share the DQN (fed S from the similarity backend) and the features (the target mask for
+r_b, n_b is S thresholded); they see only what a real robot has (heightmaps, S), and
+``feedback`` tells them whether a grasp held something, for c_g.
 """
 
 from __future__ import annotations
@@ -37,16 +38,14 @@ class Decision:
     crop: np.ndarray            # (61, 61) m_t
     target_mask: np.ndarray     # (H, W) bool, estimated from S
     p_c: float | None = None    # the coordinator's grasp confidence
+    depth: np.ndarray | None = None   # the depth heightmap it was computed on (NaN -> 0)
 
 
-def similarity_input(obs: Observation, hard_threshold: float | None = None) -> np.ndarray:
-    """The S heightmap the DQN sees: soft scores, or a 0/1 mask for GTI (``hard_threshold``)."""
+def similarity_input(obs: Observation) -> np.ndarray:
+    """The S heightmap the DQN sees (zeros without a similarity backend; NaN -> 0)."""
     shape = obs.heightmaps.depth.shape
     s = obs.similarity if obs.similarity is not None else np.zeros(shape, np.float32)
-    s = np.nan_to_num(np.asarray(s, np.float32), nan=0.0)
-    if hard_threshold is not None:
-        s = (s >= hard_threshold).astype(np.float32)
-    return s
+    return np.nan_to_num(np.asarray(s, np.float32), nan=0.0)
 
 
 def best_index(q: np.ndarray, valid: np.ndarray | None = None) -> tuple[int, int, int]:
@@ -59,27 +58,46 @@ def best_index(q: np.ndarray, valid: np.ndarray | None = None) -> tuple[int, int
     return int(r), int(i), int(j)
 
 
-def decide(dqn, obs: Observation, c_g: int, coordinator=None, hard_threshold: float | None = None,
-           mask_threshold: float = 0.5, device: str | None = None) -> Decision:
-    """Q-maps, q_b, the five features, m_t and (with a coordinator) p_c for one observation."""
-    from iosg_cli.models.coordinator.features import coordinator_features, estimated_target_mask, grasp_crop
+def decide(dqn, obs: Observation, c_g: int, coordinator=None, mask_threshold: float = 0.5,
+           device: str | None = None) -> Decision:
+    """Q-maps, q_b, the five features, m_t and (with a coordinator) p_c for one observation.
+
+    The target mask for r_b and n_b is S thresholded at ``mask_threshold`` (the region of highest
+    mean S), as in GTI; both coordinators see the same features and differ in m_t and the classifier.
+    """
+    from iosg_cli.models.coordinator.features import features_from_maps, grasp_crop
     from iosg_cli.models.dqn import build_state
-    from iosg_cli.tasks.features import border_occupancy
 
     hms = obs.heightmaps
     depth = np.nan_to_num(hms.depth.astype(np.float32), nan=0.0)
-    s = similarity_input(obs, hard_threshold)
+    s = similarity_input(obs)
     q_push, q_grasp = dqn.q_maps(build_state(hms.color, depth, s), device=device)
     K = q_grasp.shape[0]
-    occupied = depth > 0.01
-    grasp, push = best_index(q_grasp, occupied), best_index(q_push)
-    mask = estimated_target_mask(s, mask_threshold)
-    r_b, n_b = border_occupancy(mask, depth)
-    features = coordinator_features(float(q_grasp[grasp]), float(q_push[push]), r_b, n_b, float(c_g))
-    theta = grasp[0] * 2.0 * np.pi / K
-    crop = grasp_crop(depth, grasp[1], grasp[2], theta)
+    grasp, push = best_index(q_grasp, depth > 0.01), best_index(q_push)
+    features, mask = features_from_maps(float(q_grasp[grasp]), float(q_push[push]), s, depth, c_g, mask_threshold)
+    crop = grasp_crop(depth, grasp[1], grasp[2], grasp[0] * 2.0 * np.pi / K)
     p_c = float(coordinator.confidence(features, crop)) if coordinator is not None else None
-    return Decision(q_push, q_grasp, push, grasp, features, crop, mask, p_c)
+    return Decision(q_push, q_grasp, push, grasp, features, crop, mask, p_c, depth)
+
+
+def grasp_sample(d: Decision, r: int, i: int, j: int) -> tuple[np.ndarray, np.ndarray]:
+    """(features, m_t) of the grasp actually executed at (r, i, j): its own q_g and crop."""
+    from iosg_cli.models.coordinator.features import grasp_crop
+
+    if (r, i, j) == d.grasp:
+        return d.features, d.crop
+    K = d.q_grasp.shape[0]
+    features = d.features.copy()
+    features[0] = float(d.q_grasp[r, i, j])
+    return features, grasp_crop(d.depth, i, j, r * 2.0 * np.pi / K)
+
+
+def failed_grasps(c_g: int, result) -> int:
+    """c_g after a motion: consecutive grasps that held nothing (what the gripper tells a real robot);
+    a push, or a grasp that holds an object, starts the count again."""
+    if result.action.primitive == Primitive.GRASP and result.grasped is None:
+        return c_g + 1
+    return 0
 
 
 def resolve_bundle(model: str | Path | None) -> Path:
@@ -130,13 +148,13 @@ class CoordinatorPolicy:
 
     privileged = False
 
-    def __init__(self, name: str, coordinator_folder: str, hard_threshold: float | None, model: str | None = None,
+    def __init__(self, name: str, coordinator_folder: str, mask_threshold: float = 0.5, model: str | None = None,
                  tau: float | None = None, device: str | None = None):
         self.name = name
         self.dqn, self.coordinator = load_bundle(model, coordinator_folder, device)
         chosen = getattr(getattr(self.coordinator, "config", None), "tau", None)
         self.tau = float(tau if tau is not None else (chosen if chosen is not None else 0.5))
-        self.hard_threshold = hard_threshold
+        self.mask_threshold = mask_threshold
         self.device = device
         self.c_g = 0
         self.last: Decision | None = None
@@ -147,18 +165,14 @@ class CoordinatorPolicy:
         self.last = None
 
     def act(self, obs: Observation) -> Action:
-        d = decide(self.dqn, obs, self.c_g, self.coordinator, self.hard_threshold, device=self.device)
+        d = decide(self.dqn, obs, self.c_g, self.coordinator, self.mask_threshold, device=self.device)
         self.last = d
         if d.p_c is not None and d.p_c >= self.tau:
             return Action(Primitive.GRASP, *d.grasp, self.K)
         return Action(Primitive.PUSH, *d.push, self.K)
 
     def feedback(self, result) -> None:
-        """c_g: consecutive grasps that did not hold the target (a push starts the count again)."""
-        if result.action.primitive == Primitive.GRASP:
-            self.c_g = 0 if result.grasped_target else self.c_g + 1
-        else:
-            self.c_g = 0
+        self.c_g = failed_grasps(self.c_g, result)
 
     def decision_info(self) -> dict:
         d = self.last
@@ -168,13 +182,13 @@ class CoordinatorPolicy:
                 "q_p": round(float(d.features[1]), 4)}
 
 
-def _make_iosg(model: str | None = None, tau: float | None = None, device: str | None = None):
-    """IOSG: soft S, f_a over the five features and m_t."""
-    return CoordinatorPolicy("iosg-coordinator", "coordinator", None, model, tau, device)
+def _make_iosg(model: str | None = None, tau: float | None = None, device: str | None = None, threshold: float = 0.5):
+    """IOSG: f_a over the five features and m_t."""
+    return CoordinatorPolicy("iosg-coordinator", "coordinator", float(threshold), model, tau, device)
 
 
 def _make_gti(model: str | None = None, tau: float | None = None, device: str | None = None, threshold: float = 0.5):
-    """GTI: S thresholded into a target mask, the five-feature classifier."""
+    """GTI: the five-feature classifier."""
     return CoordinatorPolicy("gti-coordinator", "gti-coordinator", float(threshold), model, tau, device)
 
 

@@ -45,7 +45,13 @@ def explorer_reward(before: SceneFeatures, after: SceneFeatures, push_crosses_ta
 
 def coordination_push_reward(before: SceneFeatures, after: SceneFeatures, push_crosses_target: bool,
                              target_moved: bool, drop: float = 0.1) -> float:
-    """0.5 if border occupancy drops by 0.1; 0.25 if the push crosses the target and it moves."""
+    """0.5 if border occupancy drops by 0.1; 0.25 if the push crosses the target and it moves.
+
+    Only while the target is still seen afterwards: a push that hides the target or throws it out
+    empties its mask (and so its border), which must not count as freeing it.
+    """
+    if after.visible_px == 0:
+        return 0.0
     if before.r_b - after.r_b >= drop:
         return 0.5
     if push_crosses_target and target_moved:

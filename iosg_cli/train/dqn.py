@@ -38,6 +38,7 @@ from iosg_cli.types import Action, Primitive
 LOG_FIELDS = ("iteration", "stage", "episode", "primitive", "reward", "grasp_target", "loss", "epsilon", "p_c",
               "coordinator_loss", "seconds")
 WINDOW = 200           # target-grasp success over the last 200 grasp attempts
+MAX_EMPTY_EPISODES = 20   # episodes in a row without a motion before training gives up on the scene
 
 
 @dataclass
@@ -86,7 +87,7 @@ class TrainingPolicy:
 
         t = self.t
         stage = t.stage
-        coord = t.coordinators.get("iosg") if stage.kind == "coordinator" else None
+        coord = t.coordinators.get("iosg") if t.normalised else None     # p_c once f_a has started learning
         d = decide(t.model, obs, self.c_g, coord, device=t.device)
         self.last = d
         eps = t.epsilon()
@@ -96,8 +97,8 @@ class TrainingPolicy:
             primitive = Primitive.GRASP
         elif rng.random() < eps:
             primitive = Primitive.GRASP if rng.random() < 0.5 else Primitive.PUSH
-        elif stage.kind == "coordinator":
-            primitive = Primitive.GRASP if (d.p_c is not None and d.p_c >= t.config.coordinator.tau) else Primitive.PUSH
+        elif stage.kind == "coordinator" and d.p_c is not None:
+            primitive = Primitive.GRASP if d.p_c >= t.config.coordinator.tau else Primitive.PUSH
         else:
             primitive = Primitive.GRASP if d.features[0] > d.features[1] else Primitive.PUSH
         scale = eps / stage.epsilon_start if stage.epsilon_start > 0 else 0.0
@@ -116,10 +117,9 @@ class TrainingPolicy:
         return Action(primitive, r, i, j, K)
 
     def feedback(self, result) -> None:
-        if result.action.primitive == Primitive.GRASP:
-            self.c_g = 0 if result.grasped_target else self.c_g + 1
-        else:
-            self.c_g = 0
+        from iosg_cli.policy.coordinator import failed_grasps
+
+        self.c_g = failed_grasps(self.c_g, result)
 
 
 class DQNTrainer:
@@ -193,8 +193,8 @@ class DQNTrainer:
             return float("nan")
         self._ensure_coordinators()
         feats = np.stack(self.coord_samples["features"]).astype(np.float32)
-        if not self.normalised or self.iteration % (cfg.update_every * 20) == 0:
-            mean, std = feats.mean(0), feats.std(0) + 1e-3        # normalisation from the data so far
+        if not self.normalised:                  # normalisation fixed once, from the grasps recorded so far
+            mean, std = feats.mean(0), feats.std(0) + 1e-3
             for model in self.coordinators.values():
                 set_normalisation(model, mean, std)
             self.normalised = True
@@ -231,26 +231,33 @@ class DQNTrainer:
                               obs.heightmaps.depth, nxt.heightmaps.depth, obs.workspace,
                               self._push_length)
         done = bool(tr.result.grasped_target or (tr.truth_after is not None and tr.truth_after.target_id is None))
-        self.replay.add(self._transition(obs, action, reward, nxt, done))
+        if tr.result.valid:                      # a motion the simulator got wrong teaches nothing
+            self.replay.add(self._transition(obs, action, reward, nxt, done))
         loss = float("nan")
         if stage.learn_dqn and len(self.replay) >= self.config.batch_size:
             idx, batch, weights = self.replay.sample(self.config.batch_size, self.rng)
             out = td_step(self.model, self.target, self.optimizer, batch, self.update_cfg, weights)
-            self.replay.update_priorities(idx, out["td_errors"])
             loss = float(out["loss"])
+            if not (np.isfinite(loss) and np.isfinite(out["td_errors"]).all()):
+                raise IosgError(f"the TD loss is not finite at iteration {self.iteration + 1}", source=str(self.run_dir),
+                                fix="lower lr in the training config, or resume from an earlier checkpoint")
+            self.replay.update_priorities(idx, out["td_errors"])
         self.iteration += 1
         if self.iteration % self.config.target_sync == 0:
             sync_target(self.model, self.target)
         grasped_target = -1
         if action.primitive == Primitive.GRASP:
+            from iosg_cli.policy.coordinator import grasp_sample
+
             grasped_target = int(tr.result.grasped_target)
             self.grasp_window.append(grasped_target)
-            if d is not None:
-                self.coord_samples["features"].append(d.features.astype(np.float32))
-                self.coord_samples["crops"].append(d.crop.astype(np.float16))
+            if d is not None and tr.result.valid:    # features and m_t of the grasp executed, with its label
+                features, crop = grasp_sample(d, action.r, action.i, action.j)
+                self.coord_samples["features"].append(features.astype(np.float32))
+                self.coord_samples["crops"].append(crop.astype(np.float16))
                 self.coord_samples["labels"].append(grasped_target)
-                self.recorder.add(d.features, d.crop, grasped_target, self.iteration)
-                if d.p_c is not None:
+                self.recorder.add(features, crop, grasped_target, self.iteration)
+                if d.p_c is not None and (action.r, action.i, action.j) == d.grasp:
                     self.coord_window.append(int((d.p_c >= self.config.coordinator.tau) == bool(grasped_target)))
         coord_loss = float("nan")
         if stage.train_coordinator and self.iteration % self.config.coordinator.update_every == 0:
@@ -293,6 +300,7 @@ class DQNTrainer:
         log_path = self.run_dir / "log.csv"
         new_log = not log_path.exists()
         scenes: dict[str, object] = {}
+        empty = 0
         with open(log_path, "a", newline="") as handle, TabletopEnv() as env:
             self._push_length = env.config.primitives.push_length
             self._log = csv.DictWriter(handle, fieldnames=LOG_FIELDS)
@@ -309,9 +317,16 @@ class DQNTrainer:
                 self._iteration_started = time.perf_counter()
                 if stage.train_coordinator or stage.kind == "coordinator":
                     self._ensure_coordinators()
+                before = self.iteration
                 rollout(env, scene, self._policy, make_task(scene), seed=seed, perceive=perceive, truth=env,
                         num_rotations=self.model.config.num_rotations, scene_name=scene.name, on_step=self.on_step)
                 self.episode += 1
+                empty = 0 if self.iteration > before else empty + 1
+                if empty >= MAX_EMPTY_EPISODES:
+                    raise IosgError(f"{empty} episodes in a row ended before the first motion (the scene does not "
+                                    f"load validly, or starts solved)", source=str(_training_scene(stage.scene)),
+                                    field=f"stages[{self.stage_index}].scene", fix="check the scene with "
+                                    "'iosg scenes render', or use another training scene")
                 handle.flush()
                 if self.iteration - self.stage_start >= stage.iterations:
                     self.stage_index += 1
@@ -400,6 +415,8 @@ class DQNTrainer:
         except IosgError:
             self.coord_samples = {"features": [], "crops": [], "labels": []}
         _truncate_log(self.run_dir / "log.csv", self.iteration)
+        torch.set_rng_state(load_file(str(folder / "optimizer.safetensors"))["rng.torch"])   # last: building
+                                                                   # the models above drew from it
 
     # ------------------------------------------------------------ reports
     def wall_seconds(self) -> float:

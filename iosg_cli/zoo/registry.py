@@ -96,13 +96,20 @@ def load_registry(path: str | Path | None = None) -> dict[str, ZooEntry]:
             if not SHA256.match(str(f["sha256"])):
                 raise _err(path, f"{fw}.sha256", f"not a sha256 hex digest: {f['sha256']!r}",
                            "write the 64 lower-case hex digits of 'sha256sum FILE'")
+            rel = str(f["path"])
+            if not rel or rel.startswith("/") or "\\" in rel or any(p in ("", ".", "..") for p in rel.split("/")):
+                raise _err(path, f"{fw}.path", f"bad file path {rel!r}",
+                           "give a path inside the checkpoint folder, such as model.safetensors or dqn/config.json")
             if Path(f["path"]).suffix in (".bin", ".pt", ".pth", ".pkl", ".ckpt"):
                 raise _err(path, f"{fw}.path", "pickle files are not allowed in the zoo",
                            "ship model.safetensors beside config.json")
             files.append(ZooFile(str(f["path"]), str(f["sha256"])))
-        if {f.path for f in files} < {"config.json", "model.safetensors"} and raw["kind"] != "bundle":
-            raise _err(path, f"{where}.files", "a checkpoint needs config.json and model.safetensors",
-                       "list both files with their sha256")
+        prefix = "dqn/" if raw["kind"] == "bundle" else ""      # a bundle: dqn/ (+ coordinator folders), no top level
+        needed = {f"{prefix}config.json", f"{prefix}model.safetensors"}
+        if not needed <= {f.path for f in files}:
+            what = "a bundle needs dqn/config.json and dqn/model.safetensors" if prefix else \
+                "a checkpoint needs config.json and model.safetensors"
+            raise _err(path, f"{where}.files", what, "list both files with their sha256")
         hub = None
         if raw.get("hub") is not None:
             h = raw["hub"]

@@ -139,14 +139,24 @@ def entry_files(entry: ZooEntry, revision: str | None = None,
     return files, where
 
 
+def entry_folder(entry: ZooEntry, files: dict[str, Path]) -> Path:
+    """The one folder that holds every file at its registry path (``dqn/config.json`` lies in ``FOLDER/dqn/``)."""
+    roots = set()
+    for rel, path in files.items():
+        root = Path(path)
+        for _ in Path(rel).parts:
+            root = root.parent
+        roots.add(root)
+    if len(roots) != 1:
+        raise IosgError(f"{entry.name}'s files are not in one folder", fix="list files of one checkpoint folder")
+    return roots.pop()
+
+
 def resolve_model(spec: str | Path, revision: str | None = None) -> Path:
-    """A checkpoint folder for a local path or ``zoo:NAME``."""
+    """A checkpoint folder (a bundle folder for kind ``bundle``) for a local path or ``zoo:NAME``."""
     text = str(spec)
     if not text.startswith(ZOO_PREFIX):
         return Path(text)
     entry = get_entry(text[len(ZOO_PREFIX):])
     files, _ = entry_files(entry, revision)
-    folder = files["config.json"].parent
-    if any(p.parent != folder for p in files.values()):
-        raise IosgError(f"{entry.name}'s files are not in one folder", fix="list files of one checkpoint folder")
-    return folder
+    return entry_folder(entry, files)
