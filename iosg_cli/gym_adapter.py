@@ -1,7 +1,7 @@
 """A gymnasium environment over the tabletop (``pip install iosg[gym]``): ``iosg/Tabletop-v0``.
 
     import gymnasium, iosg_cli.gym_adapter        # importing the module registers the id
-    env = gymnasium.make("iosg/Tabletop-v0", scenes="coordination", similarity="oracle")
+    env = gymnasium.make("iosg/Tabletop-v0", scenes="coordination")     # S from the depth segmenter + TSN
     obs, info = env.reset(seed=0)
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
 
@@ -73,7 +73,7 @@ class TabletopGymEnv(gymnasium.Env):
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 4}
 
-    def __init__(self, scenes: Any = "coordination", task: str | None = None, similarity: str | None = "oracle",
+    def __init__(self, scenes: Any = "coordination", task: str | None = None, similarity: str | None = "tsn",
                  segmenter: str = "depth", model: str | None = None, max_motions: int | None = None,
                  render_mode: str | None = None, num_rotations: int = DEFAULT_NUM_ROTATIONS,
                  reference_size: int | None = None, sim_config=None):

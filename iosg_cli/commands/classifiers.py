@@ -14,7 +14,8 @@ from iosg_cli.commands.ui import console, progress_bar
 def train_classifiers_command(
     kind: str = typer.Option("coordinator", "--kind", help="Which classifiers: coordinator (f_a and GTI's MLP)."),
     data: Path = typer.Option(..., "--data", help="Training run folder (RUN with coordinator/part-*.npz)."),
-    out: Path = typer.Option(..., "--out", help="New folder for OUT/iosg/, OUT/gti/, metrics.json and ROC pictures."),
+    out: Path = typer.Option(..., "--out", help="New folder for OUT/coordinator/ (f_a), OUT/gti-coordinator/, "
+                                                "metrics.json and ROC pictures."),
     epochs: int = typer.Option(40, "--epochs", min=1),
     batch_size: int = typer.Option(64, "--batch-size", min=2),
     lr: float = typer.Option(1e-3, "--lr"),
@@ -93,7 +94,7 @@ def eval_roc_command(
         raise IosgError("--model is used with --data only", source="--model", fix="drop --model, or use --data")
     if data is not None and model is None:
         raise IosgError("--data needs the coordinator to score with", source="--model",
-                        fix="add --model CKPT (a train-classifiers output folder such as OUT/iosg)")
+                        fix="add --model CKPT (a coordinator checkpoint such as OUT/coordinator from train-classifiers)")
     inputs = [data, scores] + ([Path(model)] if model and not model.startswith("zoo:") else [])
     for path, option in ((out, "--out"), (json_out, "--json")):
         if path is not None:

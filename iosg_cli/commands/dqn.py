@@ -14,7 +14,7 @@ def train_dqn_command(
     run: Path = typer.Option(..., "--run", help="Run folder (checkpoints/<iteration>/, last, log.csv); resumed if "
                                                 "it holds a checkpoint."),
     config: Path = typer.Option(None, "--config", help="Training config YAML (default: the shipped dqn_default.yaml)."),
-    seed: int = typer.Option(0, "--seed"),
+    seed: int = typer.Option(None, "--seed", help="Seed of a new run (default 0); a resumed run keeps its own."),
     device: str = typer.Option("cpu", "--device", help="cpu, or cuda when torch sees a GPU."),
     iterations: int = typer.Option(None, "--iterations", min=1,
                                    help="Stop after about this many more iterations (at an episode end); resume later."),
@@ -24,20 +24,15 @@ def train_dqn_command(
     """Train the DQN and the coordinators in the simulator (prioritised replay, target network, resumable)."""
     from dataclasses import replace
 
-    from iosg_cli.errors import IosgError
+    from iosg_cli.models.device import check_device
     from iosg_cli.train.dqn import WINDOW, prepare_run, train_dqn
-    from iosg_cli.train.dqn_config import load_config
+    from iosg_cli.train.dqn_config import check_config, load_config
 
-    if device.startswith("cuda"):
-        import torch
-
-        if not torch.cuda.is_available():
-            raise IosgError("torch sees no CUDA device", source="--device", fix="use --device cpu")
-    elif device != "cpu":
-        raise IosgError(f"unknown device {device!r}", source="--device", fix="use cpu or cuda")
-    cfg = load_config(config) if config else None
-    if cfg is not None and similarity:
+    check_device(device)
+    cfg = load_config(config) if (config or similarity) else None
+    if similarity:
         cfg = replace(cfg, similarity=similarity)
+        check_config(cfg, "--similarity")
     cfg, seed = prepare_run(run, cfg, seed, config_given=config is not None or similarity is not None)
     with progress_bar() as bar:
         task = bar.add_task("training DQN", total=cfg.total_iterations)

@@ -93,12 +93,10 @@ def eval_command(
         load_checkpoint(similarity_model, "tsn", TSN)     # resolve (and pull) once, before the workers start
     options: tuple = ()
     if learned:
-        if device.startswith("cuda"):
-            import torch
-
-            if not torch.cuda.is_available():
-                raise IosgError("torch sees no CUDA device", source="--device", fix="use --device cpu")
+        from iosg_cli.models.device import check_device
         from iosg_cli.policy.coordinator import resolve_bundle
+
+        check_device(device)
 
         folder = resolve_bundle(model)                   # resolve (and pull) once, before the workers start
         factory(model=str(folder), tau=tau)              # and check that the models load

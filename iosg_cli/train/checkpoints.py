@@ -20,7 +20,8 @@ from iosg_cli.errors import IosgError
 from iosg_cli.fileio import atomic_write_text
 
 
-def _optimizer_tensors(optimizer: torch.optim.Optimizer) -> tuple[dict, dict]:
+def optimizer_tensors(optimizer: torch.optim.Optimizer) -> tuple[dict, dict]:
+    """An optimizer's state as (tensors for safetensors, JSON-able scalars)."""
     state = optimizer.state_dict()
     tensors, scalars = {}, {"param_groups": state["param_groups"], "state": {}}
     for idx, values in state["state"].items():
@@ -40,7 +41,7 @@ def save_run_checkpoint(run_dir: Path, step: int, save_model, optimizer, trainer
     tmp = Path(tempfile.mkdtemp(dir=ckpt_root, prefix=".tmp-"))
     try:
         save_model(tmp)
-        tensors, scalars = _optimizer_tensors(optimizer)
+        tensors, scalars = optimizer_tensors(optimizer)
         tensors["rng.torch"] = torch.get_rng_state()
         save_file(tensors, str(tmp / "optimizer.safetensors"))
         (tmp / "trainer_state.json").write_text(json.dumps({**trainer_state, "optimizer": scalars}, indent=1))
@@ -73,7 +74,13 @@ def restore_optimizer(folder: Path, optimizer: torch.optim.Optimizer) -> dict:
     """Load optimizer and RNG state; returns the trainer state (step, numpy RNG, history)."""
     state = json.loads((folder / "trainer_state.json").read_text())
     tensors = load_file(str(folder / "optimizer.safetensors"))
-    scalars = state.pop("optimizer")
+    load_optimizer_state(optimizer, tensors, state.pop("optimizer"))
+    torch.set_rng_state(tensors["rng.torch"])
+    return state
+
+
+def load_optimizer_state(optimizer: torch.optim.Optimizer, tensors: dict, scalars: dict) -> None:
+    """The inverse of ``optimizer_tensors``."""
     opt_state = {"param_groups": scalars["param_groups"], "state": {}}
     for idx, values in scalars["state"].items():
         opt_state["state"][int(idx)] = dict(values)
@@ -82,5 +89,3 @@ def restore_optimizer(folder: Path, optimizer: torch.optim.Optimizer) -> dict:
             _, idx, name = key.split(".", 2)
             opt_state["state"].setdefault(int(idx), {})[name] = value
     optimizer.load_state_dict(opt_state)
-    torch.set_rng_state(tensors["rng.torch"])
-    return state

@@ -341,7 +341,7 @@ class DQNTrainer:
     def save_checkpoint(self) -> Path:
         from iosg_cli.models.coordinator import save_coordinator
         from iosg_cli.models.dqn import save_dqn
-        from iosg_cli.train.checkpoints import _optimizer_tensors, save_run_checkpoint
+        from iosg_cli.train.checkpoints import optimizer_tensors, save_run_checkpoint
         from safetensors.torch import save_file
 
         self.recorder.flush()
@@ -351,7 +351,7 @@ class DQNTrainer:
             save_file({k: v.contiguous() for k, v in self.target.state_dict().items()}, str(folder / "target_dqn.safetensors"))
             for variant, model in self.coordinators.items():
                 save_coordinator(model, folder / ("coordinator" if variant == "iosg" else "gti-coordinator"))
-                tensors, scalars = _optimizer_tensors(self.coord_optimizers[variant])
+                tensors, scalars = optimizer_tensors(self.coord_optimizers[variant])
                 save_file(tensors or {"empty": torch.zeros(1)}, str(folder / f"optimizer_{variant}.safetensors"))
                 atomic_write_json(folder / f"optimizer_{variant}.json", scalars)
             self.replay.save(folder / "replay.npz")
@@ -375,7 +375,7 @@ class DQNTrainer:
         from iosg_cli.models.checkpoint import load_checkpoint
         from iosg_cli.models.coordinator import CoordinatorModel
         from iosg_cli.models.dqn import DQNModel
-        from iosg_cli.train.checkpoints import restore_optimizer
+        from iosg_cli.train.checkpoints import load_optimizer_state, restore_optimizer
         from iosg_cli.train.coordinator_data import CoordinatorRecorder, load_samples
         from iosg_cli.train.replay import PrioritizedReplay
 
@@ -387,16 +387,8 @@ class DQNTrainer:
             model = load_checkpoint(sub, "iosg-coordinator", CoordinatorModel).to(self.device)
             self.coordinators[variant] = model
             opt = torch.optim.Adam(model.parameters(), lr=self.config.coordinator.lr)
-            scalars = json.loads((folder / f"optimizer_{variant}.json").read_text())
-            tensors = load_file(str(folder / f"optimizer_{variant}.safetensors"))
-            opt_state = {"param_groups": scalars["param_groups"], "state": {}}
-            for idx, values in scalars["state"].items():
-                opt_state["state"][int(idx)] = dict(values)
-            for key, value in tensors.items():
-                if key.startswith("state."):
-                    _, idx, name = key.split(".", 2)
-                    opt_state["state"].setdefault(int(idx), {})[name] = value
-            opt.load_state_dict(opt_state)
+            load_optimizer_state(opt, load_file(str(folder / f"optimizer_{variant}.safetensors")),
+                                 json.loads((folder / f"optimizer_{variant}.json").read_text()))
             self.coord_optimizers[variant] = opt
         self.replay = PrioritizedReplay.load(folder / "replay.npz")
         self.iteration, self.episode = int(state["iteration"]), int(state["episode"])
@@ -451,16 +443,9 @@ def set_normalisation(model, mean: np.ndarray, std: np.ndarray) -> None:
 
 
 def _training_scene(name: str) -> Path:
-    path = Path(name)
-    if path.suffix in (".yaml", ".yml") or path.exists():
-        return path
-    from iosg_cli.scene.shipped import shipped_root
+    from iosg_cli.train.dqn_config import training_scene_file
 
-    candidate = shipped_root() / "training" / f"{name}.yaml"
-    if not candidate.is_file():
-        raise IosgError(f"unknown training scene {name!r}", source="training config", field="stages[].scene",
-                        fix="name a scene in scenes/training/ or give a YAML file")
-    return candidate
+    return training_scene_file(name)
 
 
 def read_log(path: Path) -> list[dict]:
@@ -486,13 +471,13 @@ def _truncate_log(path: Path, iteration: int) -> None:
 RUN_MARKER = "iosg-run.json"
 
 
-def prepare_run(run_dir: str | Path, config: DQNTrainConfig | None, seed: int, config_given: bool):
+def prepare_run(run_dir: str | Path, config: DQNTrainConfig | None, seed: int | None, config_given: bool):
     """The config and seed of a run folder: a new run records them; a resumed run keeps its own.
 
     A folder that exists, is not empty and was not made by ``iosg train-dqn`` is refused;
     so is a resumed run given a different config or seed.
     """
-    from iosg_cli.train.dqn_config import config_from_dict, load_config
+    from iosg_cli.train.dqn_config import check_config, config_from_dict, load_config
 
     run = Path(run_dir)
     marker = run / RUN_MARKER
@@ -509,7 +494,7 @@ def prepare_run(run_dir: str | Path, config: DQNTrainConfig | None, seed: int, c
         if config_given and config is not None and config.to_dict() != saved.to_dict():
             raise IosgError("this run was started with another training config", source=str(marker), field="config",
                             fix="resume without --config, or train into a new --run folder")
-        if seed != saved_seed and config_given:
+        if seed is not None and seed != saved_seed:
             raise IosgError(f"this run was started with --seed {saved_seed}", source=str(marker), field="seed",
                             fix=f"resume with --seed {saved_seed}, or train into a new --run folder")
         return saved, saved_seed
@@ -517,7 +502,9 @@ def prepare_run(run_dir: str | Path, config: DQNTrainConfig | None, seed: int, c
         raise IosgError("the run folder exists and was not made by 'iosg train-dqn'", source=str(run),
                         fix="give a new or empty folder for --run (nothing in it is changed)")
     config = config or load_config()
+    check_config(config)                     # everything it names exists, before the folder is claimed
     run.mkdir(parents=True, exist_ok=True)
+    seed = 0 if seed is None else seed
     atomic_write_json(marker, {"kind": "train-dqn", "seed": seed, "config": config.to_dict()})
     return config, seed
 

@@ -138,7 +138,73 @@ def config_from_dict(raw: dict, source: str = "training config") -> DQNTrainConf
             raise IosgError(f"{name} must be at least 1", source=source, field=name, fix="give a positive count")
     if not isinstance(cfg.dqn, dict):
         raise IosgError("dqn must be a mapping of DQN settings", source=source, field="dqn", fix="e.g. 'dqn: {trunk: fcn}'")
+    _check_ranges(cfg, source)
     return cfg
+
+
+def _check_ranges(cfg: DQNTrainConfig, source: str) -> None:
+    def bad(name: str, why: str, fix: str):
+        raise IosgError(f"{name} {why}", source=source, field=name, fix=fix)
+
+    if not 0.0 <= cfg.gamma < 1.0:
+        bad("gamma", f"must lie in [0, 1), not {cfg.gamma}", "use 0.5 (VPG, GTI)")
+    if not cfg.lr > 0:
+        bad("lr", f"must be positive, not {cfg.lr}", "use 0.0005")
+    if not cfg.replay_alpha >= 0:
+        bad("replay_alpha", f"must not be negative, not {cfg.replay_alpha}", "use 0.6")
+    c = cfg.coordinator
+    if not c.lr > 0:
+        bad("coordinator.lr", f"must be positive, not {c.lr}", "use 0.001")
+    for name, low in (("batch_size", 2), ("update_every", 1), ("steps_per_update", 1), ("min_samples", 2)):
+        if getattr(c, name) < low:
+            bad(f"coordinator.{name}", f"must be at least {low}", f"give {low} or more")
+    if not 0.0 <= c.tau <= 1.0:
+        bad("coordinator.tau", f"must lie in [0, 1], not {c.tau}", "use 0.5")
+
+
+def check_config(cfg: DQNTrainConfig, source: str = "training config", base: Path | None = None) -> None:
+    """What a config names must exist: the DQN settings, the perception backends, every stage's scene."""
+    from iosg_cli.models.dqn import DQNConfig
+    from iosg_cli.perception import SEGMENTERS, SIMILARITY
+
+    known = {f.name for f in fields(DQNConfig)} - {"type"}
+    for key in cfg.dqn:
+        if key not in known:
+            raise IosgError(f"unknown DQN setting {key!r}", source=source, field=f"dqn.{key}",
+                            fix=f"use one of: {', '.join(sorted(known))}")
+    try:
+        DQNConfig(**cfg.dqn).validate()
+    except (TypeError, ValueError) as exc:
+        raise IosgError(f"bad DQN settings: {exc}", source=source, field="dqn", fix="see DQNConfig") from None
+    for field_name, registry, name in (("similarity", SIMILARITY, cfg.similarity), ("segmenter", SEGMENTERS,
+                                                                                    cfg.segmenter)):
+        try:
+            registry.get(name)
+        except IosgError as exc:
+            raise IosgError(exc.message, source=source, field=field_name,
+                            fix=f"use one of: {', '.join(registry.names())}") from None
+    for k, stage in enumerate(cfg.stages):
+        training_scene_file(stage.scene, base, source, f"stages[{k}].scene")
+
+
+def training_scene_file(name: str, base: Path | None = None, source: str = "training config",
+                        field_name: str = "stages[].scene") -> Path:
+    """A stage's scene: a YAML path (relative to the config file's folder) or a name in scenes/training/."""
+    path = Path(name)
+    if path.suffix in (".yaml", ".yml"):
+        path = path if path.is_absolute() or base is None else base / path
+        if not path.is_file():
+            raise IosgError(f"training scene {name!r} not found", source=source, field=field_name,
+                            fix="give an existing scene YAML file")
+        return path
+    from iosg_cli.scene.shipped import shipped_root
+
+    candidate = shipped_root() / "training" / f"{name}.yaml"
+    if not candidate.is_file():
+        names = sorted(p.stem for p in (shipped_root() / "training").glob("*.yaml"))
+        raise IosgError(f"unknown training scene {name!r}", source=source, field=field_name,
+                        fix=f"name one of {', '.join(names)} or give a YAML file")
+    return candidate
 
 
 def load_config(path: str | Path | None = None) -> DQNTrainConfig:
@@ -153,4 +219,6 @@ def load_config(path: str | Path | None = None) -> DQNTrainConfig:
     except (yaml.YAMLError, UnicodeDecodeError) as exc:
         raise IosgError(f"not valid YAML ({str(exc).splitlines()[0]})", source=str(file),
                         fix="fix the YAML syntax") from None
-    return config_from_dict(raw, str(file))
+    cfg = config_from_dict(raw, str(file))
+    check_config(cfg, str(file), file.parent)
+    return cfg

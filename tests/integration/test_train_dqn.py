@@ -106,6 +106,16 @@ def test_bad_configs_and_foreign_folders_are_refused(tmp_path, tiny):
     bad.write_text(TINY.replace("batch_size: 2", "batchsize: 2"))
     res = iosg("train-dqn", "--run", str(tmp_path / "r"), "--config", str(bad))
     assert res.returncode == 2 and "batchsize" in res.stderr
+    for broken, field in ((TINY.replace("width: 4", "widht: 4"), "dqn.widht"),
+                          (TINY.replace("scene: stage1-3-obstacles, train", "scene: nowhere, train", 1), "stages[1].scene"),
+                          (TINY.replace("similarity: oracle", "similarity: oracel"), "similarity"),
+                          (TINY.replace("min_samples: 2", "min_samples: 1"), "coordinator.min_samples")):
+        bad.write_text(broken)
+        res = iosg("train-dqn", "--run", str(tmp_path / "r"), "--config", str(bad))
+        assert res.returncode == 2 and field in res.stderr and "Traceback" not in res.stderr, res.stderr
+        assert not (tmp_path / "r").exists()
+    res = iosg("train-dqn", "--run", str(tmp_path / "r"), "--similarity", "nosuch")
+    assert res.returncode == 2 and "nosuch" in res.stderr and not (tmp_path / "r").exists()
     foreign = tmp_path / "mine"
     foreign.mkdir()
     (foreign / "notes.txt").write_text("keep me")
