@@ -112,7 +112,9 @@ def export(run_dir: Path = typer.Argument(..., help="Training run folder (or a c
            out: Path = typer.Option(..., "--out", "-o", help="New (or empty) folder to write."),
            license: str = typer.Option("MIT", "--license"),
            force: bool = typer.Option(False, "--force", help="Replace a previous export at --out (a folder holding "
-                                                             "only an export's own files); nothing else is deleted.")):
+                                                             "only an export's own files); nothing else is deleted."),
+           coordinators: Path = typer.Option(None, "--coordinators", help="A train-classifiers output whose "
+                                             "coordinator/ and gti-coordinator/ replace the run's own in a bundle.")):
     """Make a zoo-ready folder: weights, README model card, registry snippet (registry-entry.yaml).
 
     A TSN run or checkpoint gives config.json + model.safetensors; a train-dqn run or checkpoints/<iteration>/
@@ -121,6 +123,6 @@ def export(run_dir: Path = typer.Argument(..., help="Training run folder (or a c
     """
     from iosg_cli.zoo.export import export_run
 
-    folder = export_run(run_dir, name, out, license, force=force)
+    folder = export_run(run_dir, name, out, license, force=force, coordinators=coordinators)
     written = ", ".join(sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file()))
     console.print(f"wrote {folder} ({written}); publish with 'huggingface-cli upload YOUR-ORG/{name} {folder}'")

@@ -112,16 +112,27 @@ def _move_into_place(tmp: Path, out: Path, replace: bool) -> None:
     shutil.rmtree(backup, ignore_errors=True)
 
 
-def export_run(run_dir: str | Path, name: str, out: str | Path, license: str = "MIT", force: bool = False) -> Path:
-    """Write a zoo-ready folder at ``out`` (see the module docstring for what may be replaced)."""
+def export_run(run_dir: str | Path, name: str, out: str | Path, license: str = "MIT", force: bool = False,
+               coordinators: str | Path | None = None) -> Path:
+    """Write a zoo-ready folder at ``out`` (see the module docstring for what may be replaced).
+
+    ``coordinators``: a ``train-classifiers`` output whose coordinator/ and gti-coordinator/ (with the
+    tau chosen by ROC) replace the run's own in a bundle.
+    """
     run_dir, out = Path(run_dir), Path(out)
+    coordinators = Path(coordinators) if coordinators else None
     if not NAME.match(name):
         raise IosgError(f"bad name {name!r}", source="--name",
                         fix="use lower-case letters, digits, '.', '_' and '-' (a zoo name)")
     ckpt = last_checkpoint(run_dir) if (run_dir / "checkpoints").is_dir() else run_dir
     if ckpt is not None and (ckpt / "dqn").is_dir():
-        return _export(out, [run_dir, ckpt], force, lambda tmp: _write_bundle(ckpt, run_dir, tmp, name, license),
-                       lambda: _check_bundle(ckpt, run_dir))
+        inputs = [run_dir, ckpt] + ([coordinators] if coordinators else [])
+        return _export(out, inputs, force,
+                       lambda tmp: _write_bundle(ckpt, run_dir, tmp, name, license, coordinators),
+                       lambda: _check_bundle(ckpt, run_dir, coordinators))
+    if coordinators is not None:
+        raise IosgError("--coordinators goes with a train-dqn run or checkpoint", source="--coordinators",
+                        fix="export a train-dqn run, or leave --coordinators out")
     if ckpt is None or not (ckpt / "config.json").is_file():
         raise IosgError("no checkpoint found", source=str(run_dir),
                         fix="give a training run folder (with checkpoints/last), a checkpoint folder, or a "
@@ -230,16 +241,35 @@ def _run_record(run: Path) -> tuple[int, dict]:
     return seed, json.loads(json.dumps(config))
 
 
-def _check_bundle(ckpt: Path, run_dir: Path) -> None:
+def _part_folder(ckpt: Path, part: str, coordinators: Path | None) -> Path:
+    return coordinators / part if coordinators is not None and part != "dqn" else ckpt / part
+
+
+def _retrain_record(coordinators: Path) -> dict:
+    """The metrics.json of a train-classifiers output (its command, data and results)."""
+    path = coordinators / "metrics.json"
+    try:
+        report = json.loads(path.read_text())
+        if report.get("command") != "train-classifiers":
+            raise ValueError(f"command is {report.get('command')!r}")
+    except (OSError, json.JSONDecodeError, AttributeError, ValueError) as exc:
+        raise IosgError(f"not a train-classifiers output ({exc})", source=str(path),
+                        fix="give the --out folder of 'iosg train-classifiers --kind coordinator'") from None
+    return report
+
+
+def _check_bundle(ckpt: Path, run_dir: Path, coordinators: Path | None = None) -> None:
     """Load every sub-checkpoint (and the run record) so that a broken one is refused before anything is written."""
     from iosg_cli.models.checkpoint import load_checkpoint
     from iosg_cli.models.coordinator import CoordinatorModel
     from iosg_cli.models.dqn import DQNModel
 
     _run_record(_bundle_run(ckpt, run_dir))
+    if coordinators is not None:
+        _retrain_record(coordinators)
     classes = {"iosg-dqn": DQNModel, "iosg-coordinator": CoordinatorModel}
     for part, (kind, variant) in BUNDLE_PARTS.items():
-        folder = ckpt / part
+        folder = _part_folder(ckpt, part, coordinators)
         if part != "dqn" and not folder.exists():
             continue
         for f in WEIGHT_FILES:
@@ -280,17 +310,18 @@ def _summary_metrics(run: Path, iteration: int | None) -> tuple[dict, str]:
                      "200 grasps).")
 
 
-def _write_bundle(ckpt: Path, run_dir: Path, tmp: Path, name: str, license: str) -> None:
+def _write_bundle(ckpt: Path, run_dir: Path, tmp: Path, name: str, license: str,
+                  coordinators: Path | None = None) -> None:
     from iosg_cli.train.dqn_config import load_config
 
     run = _bundle_run(ckpt, run_dir)
     seed, config = _run_record(run)
-    parts = [p for p in BUNDLE_PARTS if (ckpt / p).is_dir()]
+    parts = [p for p in BUNDLE_PARTS if _part_folder(ckpt, p, coordinators).is_dir()]
     files = []
     for part in parts:
         (tmp / part).mkdir()
-        for f in WEIGHT_FILES:
-            shutil.copyfile(ckpt / part / f, tmp / part / f)       # new files: the umask's mode, not the run's
+        for f in WEIGHT_FILES:                                     # new files: the umask's mode, not the run's
+            shutil.copyfile(_part_folder(ckpt, part, coordinators) / f, tmp / part / f)
             files.append({"path": f"{part}/{f}", "sha256": sha256_file(tmp / part / f)})
     curves = _plain_file(run / "curves.png")
     if curves:
@@ -299,6 +330,15 @@ def _write_bundle(ckpt: Path, run_dir: Path, tmp: Path, name: str, license: str)
     custom = config != json.loads(json.dumps(load_config().to_dict()))
     command = f"iosg train-dqn --run RUN --seed {seed}" + (" --config train-config.yaml" if custom else "")
     metrics, note = _summary_metrics(run, iteration)
+    retrain = _retrain_record(coordinators) if coordinators is not None else None
+    if retrain is not None:
+        command += (f" && iosg train-classifiers --kind coordinator --data RUN --out COORDINATORS --seed "
+                    f"{retrain.get('train_config', {}).get('seed', 0)}")
+        for variant, res in retrain.get("results", {}).items():
+            for key in ("val_auc", "tau"):
+                if isinstance(res.get(key), (int, float)):
+                    metrics[f"{variant}_coordinator_{key}"] = round(float(res[key]), 4)
+        metrics["coordinator_grasps"] = retrain.get("grasps")
     total = sum(int(s.get("iterations", 0)) for s in config.get("stages", []))
     coords = [p for p in parts if p != "dqn"]
     entry = {"name": name, "kind": "bundle",
@@ -315,7 +355,9 @@ def _write_bundle(ckpt: Path, run_dir: Path, tmp: Path, name: str, license: str)
     card += [f"- {what[p]}" for p in parts]
     card += ["", "## Command\n", f"```bash\n{command}\n```\n",
              f"This is the run's checkpoint at iteration {iteration} of the config's {total} "
-             f"(`RUN/checkpoints/{ckpt.name}/`)."]
+             f"(`RUN/checkpoints/{ckpt.name}/`)" + (
+                 "; the coordinators were retrained from the run's recorded grasps by `iosg train-classifiers`, "
+                 "with tau chosen by ROC on its held-out part." if retrain is not None else ".")]
     if custom:
         card += ["", "`train-config.yaml` (the run's training config; it differs from the shipped default):\n",
                  f"```yaml\n{yaml.safe_dump(config, sort_keys=False)}```"]

@@ -239,3 +239,27 @@ def test_bundle_registry_entries_are_validated(tmp_path, files, message):
     entry["files"] = [{"path": f, "sha256": "0" * 64} for f in sorted(BUNDLE)]    # no top-level config.json needed
     path.write_text(yaml.safe_dump({"models": [entry]}))
     assert load_registry(path)["b"].kind == "bundle"
+
+
+def test_retrained_coordinators_replace_the_runs_own_in_the_bundle(tmp_path):
+    from iosg_cli.models.checkpoint import load_checkpoint
+
+    run = tmp_path / "run"
+    make_run(run)
+    retrained = tmp_path / "classifiers"
+    torch.manual_seed(5)
+    for variant, part in (("iosg", "coordinator"), ("gti", "gti-coordinator")):
+        save_coordinator(CoordinatorModel(variant=variant, tau=0.73), retrained / part)
+    (retrained / "metrics.json").write_text(json.dumps({
+        "command": "train-classifiers", "grasps": 1200, "train_config": {"seed": 0},
+        "results": {"iosg": {"val_auc": 0.81, "tau": 0.73}, "gti": {"val_auc": 0.7, "tau": 0.6}}}))
+    out = export_run(run, "coord", tmp_path / "out", coordinators=retrained)
+    for part in ("coordinator", "gti-coordinator"):
+        assert (out / part / "model.safetensors").read_bytes() == (retrained / part / "model.safetensors").read_bytes()
+    assert load_checkpoint(out / "coordinator", "iosg-coordinator", CoordinatorModel).config.tau == 0.73
+    entry = yaml.safe_load((out / "registry-entry.yaml").read_text())["models"][0]
+    assert "train-classifiers" in entry["command"] and entry["metrics"]["iosg_coordinator_tau"] == 0.73
+    (retrained / "metrics.json").write_text(json.dumps({"command": "train-tsn"}))
+    with pytest.raises(IosgError, match="not a train-classifiers output"):
+        export_run(run, "coord", tmp_path / "out2", coordinators=retrained)
+    assert not (tmp_path / "out2").exists()
