@@ -20,20 +20,30 @@ def train_dqn_command(
                                    help="Stop after about this many more iterations (at an episode end); resume later."),
     similarity: str = typer.Option(None, "--similarity", help="Override the config's similarity backend "
                                                               "(e.g. oracle for the ablation or for debugging)."),
+    warm_start: str = typer.Option(None, "--warm-start", help="oracle: begin with the heuristic oracle's "
+                                                              "demonstrations (a documented option, reported apart "
+                                                              "from runs from scratch)."),
+    warm_start_iterations: int = typer.Option(300, "--warm-start-iterations", min=1),
 ):
     """Train the DQN and the coordinators in the simulator (prioritised replay, target network, resumable)."""
     from dataclasses import replace
 
     from iosg_cli.models.device import check_device
     from iosg_cli.train.dqn import WINDOW, prepare_run, train_dqn
-    from iosg_cli.train.dqn_config import check_config, load_config
+    from iosg_cli.errors import IosgError
+    from iosg_cli.train.dqn_config import check_config, load_config, with_oracle_warm_start
 
     check_device(device)
-    cfg = load_config(config) if (config or similarity) else None
+    if warm_start not in (None, "oracle"):
+        raise IosgError(f"unknown warm start {warm_start!r}", source="--warm-start", fix="use --warm-start oracle")
+    cfg = load_config(config) if (config or similarity or warm_start) else None
     if similarity:
         cfg = replace(cfg, similarity=similarity)
         check_config(cfg, "--similarity")
-    cfg, seed = prepare_run(run, cfg, seed, config_given=config is not None or similarity is not None)
+    if warm_start:
+        cfg = with_oracle_warm_start(cfg, warm_start_iterations)
+    cfg, seed = prepare_run(run, cfg, seed, config_given=config is not None or similarity is not None
+                            or warm_start is not None)
     with progress_bar() as bar:
         task = bar.add_task("training DQN", total=cfg.total_iterations)
 

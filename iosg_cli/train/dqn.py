@@ -71,16 +71,25 @@ class TrainingPolicy:
     """Acts for the trainer: the DQN's Q-maps, epsilon-greedy by stage, the coordinator in stage 3."""
 
     name = "dqn-training"
-    privileged = False
 
     def __init__(self, trainer: "DQNTrainer"):
         self.t = trainer
         self.c_g = 0
         self.last = None
-        self.random_primitive = False
+        self.oracle = None
+
+    @property
+    def privileged(self) -> bool:
+        """Only in an ``oracle`` stage (warm start from the heuristic oracle's demonstrations)."""
+        return self.t.stage.kind == "oracle"
 
     def reset(self, context) -> None:
         self.c_g, self.last = 0, None
+        if self.privileged:
+            from iosg_cli.policy.heuristic import HeuristicPolicy
+
+            self.oracle = self.oracle or HeuristicPolicy()
+            self.oracle.reset(context)
 
     def act(self, obs):
         from iosg_cli.policy.coordinator import decide
@@ -90,6 +99,8 @@ class TrainingPolicy:
         coord = t.coordinators.get("iosg") if t.normalised else None     # p_c once f_a has started learning
         d = decide(t.model, obs, self.c_g, coord, device=t.device)
         self.last = d
+        if stage.kind == "oracle":              # demonstrations: the oracle acts, the DQN learns off-policy
+            return self.oracle.act(obs)
         eps = t.epsilon()
         rng = t.rng
         K = t.model.config.num_rotations

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from iosg_cli.errors import IosgError
 
-STAGE_KINDS = ("greedy", "grasp-only", "coordinator")
+STAGE_KINDS = ("greedy", "grasp-only", "coordinator", "oracle")
 
 
 @dataclass
@@ -20,7 +20,8 @@ class StageConfig:
     """One stage: how actions are chosen, on which training scene, for how many iterations (motions)."""
 
     name: str
-    kind: str = "greedy"            # greedy: max(Q_g) vs max(Q_p) (VPG); grasp-only; coordinator: p_c >= tau
+    kind: str = "greedy"            # greedy: max(Q_g) vs max(Q_p) (VPG); grasp-only; coordinator: p_c >= tau;
+                                    # oracle: the heuristic oracle acts (a warm start from its demonstrations)
     iterations: int = 500
     scene: str = "stage1-3-obstacles"   # training scene: shipped name (scenes/training/) or a YAML file
     epsilon_start: float = 0.5      # chance of a random primitive, decayed linearly over the stage
@@ -222,3 +223,13 @@ def load_config(path: str | Path | None = None) -> DQNTrainConfig:
     cfg = config_from_dict(raw, str(file))
     check_config(cfg, str(file), file.parent)
     return cfg
+
+
+def with_oracle_warm_start(cfg: DQNTrainConfig, iterations: int) -> DQNTrainConfig:
+    """The config with a first stage of the heuristic oracle's demonstrations (``--warm-start oracle``)."""
+    from dataclasses import replace
+
+    first = cfg.stages[0]
+    demo = StageConfig(name="warm-start-oracle", kind="oracle", iterations=int(iterations), scene=first.scene,
+                       epsilon_start=0.0, epsilon_end=0.0, random_location=0.0, target_location=0.0)
+    return replace(cfg, stages=[demo, *cfg.stages])

@@ -124,3 +124,21 @@ def test_bad_configs_and_foreign_folders_are_refused(tmp_path, tiny):
     assert sorted(p.name for p in foreign.iterdir()) == ["notes.txt"]
     res = iosg("train-dqn", "--run", str(straight), "--config", str(folder / "tiny.yaml"), "--seed", "4")
     assert res.returncode == 2 and "--seed 3" in res.stderr
+
+
+def test_warm_start_from_the_oracle_comes_first_and_is_recorded(tmp_path):
+    (tmp_path / "tiny.yaml").write_text(TINY.replace("iterations: 5,", "iterations: 2,").replace(
+        "iterations: 3, scene: stage1-3-obstacles, train_coordinator: true}\n  - {name: s3",
+        "iterations: 2, scene: stage1-3-obstacles, train_coordinator: true}\n  - {name: s3"))
+    run = tmp_path / "warm"
+    res = iosg("train-dqn", "--run", str(run), "--config", str(tmp_path / "tiny.yaml"), "--warm-start", "oracle",
+               "--warm-start-iterations", "2")
+    assert res.returncode == 0, res.stderr
+    log = rows(run)
+    assert log[0]["stage"] == "warm-start-oracle" and {r["stage"] for r in log} >= {"warm-start-oracle", "s1"}
+    import json
+
+    recorded = json.loads((run / "iosg-run.json").read_text())["config"]["stages"]
+    assert recorded[0]["kind"] == "oracle" and recorded[0]["iterations"] == 2
+    res = iosg("train-dqn", "--run", str(tmp_path / "x"), "--warm-start", "teacher")
+    assert res.returncode == 2 and "--warm-start" in res.stderr
