@@ -48,7 +48,7 @@ def test_eval_heuristic_on_a_shipped_scene_writes_json(tmp_path):
     assert case["success_rate"] == len(solved) / 3
     assert case["mean_motions"] == pytest.approx(sum(t["motions"] for t in trials) / 3)
     for t in trials:                                                  # its simulated tries are on record
-        assert t["lookahead_tries"] == sum(s["lookahead"]["lookahead_tries"] for s in t["steps"]) > 0
+        assert t["lookahead_tries"] == sum(s["decision"]["lookahead_tries"] for s in t["steps"]) > 0
     assert report["overall"]["trials"] == 3 and report["overall"]["lookahead_tries_per_decision"] >= 1
     assert "coordination-02" in res.stdout and "overall" in res.stdout
     pngs = sorted(record.rglob("step_*.png"))
