@@ -69,7 +69,7 @@ def train_classifiers_command(
                       f"{m['tau']:.3f}", f"{m['youden_j']:.3f}", f"{100 * m['val_accuracy_at_tau']:.1f} %",
                       f"{m['seconds']:.1f}")
     console.print(table)
-    console.print(f"wrote {out}/iosg, {out}/gti and {out}/metrics.json")
+    console.print(f"wrote {out}/coordinator, {out}/gti-coordinator and {out}/metrics.json")
 
 
 def eval_roc_command(
