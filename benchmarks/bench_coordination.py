@@ -43,15 +43,15 @@ def decision_times(model: str | None, repeats: int) -> dict:
             obs = env.reset(load_scene(f), 0)
             observations.append(perceive(obs, env.truth()))
     out = {}
-    for variant, folder, hard in (("iosg", "coordinator", None), ("gti", "gti-coordinator", 0.5)):
+    for variant, folder in (("iosg", "coordinator"), ("gti", "gti-coordinator")):
         dqn, coord = load_bundle(model, folder)
         for obs in observations:                            # warm-up
-            decide(dqn, obs, 0, coord, hard)
+            decide(dqn, obs, 0, coord)
         times = []
         for k in range(repeats):
             obs = observations[k % len(observations)]
             t0 = time.perf_counter()
-            decide(dqn, obs, 0, coord, hard)
+            decide(dqn, obs, 0, coord)
             times.append(time.perf_counter() - t0)
         out[variant] = _stats(times)
     return out
@@ -61,8 +61,16 @@ def training_times(run: Path) -> dict:
     with open(run / "log.csv", newline="") as handle:
         rows = list(csv.DictReader(handle))
     seconds = np.array([float(r["seconds"]) for r in rows])
+    state = {}
+    pointer = run / "checkpoints" / "last"
+    if pointer.is_file():
+        import json
+
+        state = json.loads((run / "checkpoints" / pointer.read_text().strip() / "trainer_state.json").read_text())
+    wall = state.get("wall_seconds")
     return {"run": run.name, "iterations": len(rows), "s_median": float(np.median(seconds)),
-            "s_p90": float(np.percentile(seconds, 90)), "sum_of_iterations_h": float(seconds.sum() / 3600.0)}
+            "s_p90": float(np.percentile(seconds, 90)), "sum_of_iterations_h": float(seconds.sum() / 3600.0),
+            "wall_hours": None if wall is None else float(wall) / 3600.0}
 
 
 def main():

@@ -101,7 +101,8 @@ def table() -> str:
                         f"{t['s_median']:.3f} s median, {t['s_p90']:.3f} s p90 ({t['iterations']} iterations) | "
                         f"<= 0.8 s | 2 CPU cores |")
             if t.get("wall_hours") is not None:
-                rows.append(f"| the shipped model's whole `train-dqn` run | {t['wall_hours']:.2f} h wall | <= 2 h | "
+                rows.append(f"| the shipped model's `train-dqn` run ({t['iterations']} iterations: an interim "
+                            f"checkpoint of the default schedule) | {t['wall_hours']:.2f} h wall | whole run <= 2 h | "
                             f"2 CPU cores |")
     bar = {"coordination": ">= 90 %, <= 3.0 motions", "confusing": ">= 85 %"}
     for group in ("coordination", "confusing"):

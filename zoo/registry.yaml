@@ -24,3 +24,30 @@ models:
       tsn_5way_household_proxy: 0.902
       tsn_5way_household_proxy_ci95: [0.803, 0.986]
       score_15_segments_ms: 11.1
+  - name: coordination-default
+    kind: bundle
+    description: push-grasp DQN + coordinator, gti-coordinator from train-dqn run dqn-default, iteration 1521
+    files:
+    - path: dqn/config.json
+      sha256: b7f938d75caea742bc80fb0a5831afe9460e9034b9fe924f0c9908508af427f1
+    - path: dqn/model.safetensors
+      sha256: f0c20ee7d9c0d491cc45fae7a4bdff4304efc0bd4fad4c86c4d1747a6f73178b
+    - path: coordinator/config.json
+      sha256: 5df3aee8071cd9d30b562328f972df3851fbc5118902804c6daabe40df7e9f2a
+    - path: coordinator/model.safetensors
+      sha256: d9306410223d0be26d5f2c04c1771af1ae2af8782567ec96cc370b21ab0feb05
+    - path: gti-coordinator/config.json
+      sha256: 4a441a5c2b4f6b97f6190e72c9bbdf740da1758f2aeeed6cc280599734d64435
+    - path: gti-coordinator/model.safetensors
+      sha256: 81eb2fab1b826b028cf1c08c44c8cb9de326d07492458ab7638e9c9dfa7060fb
+    license: MIT
+    command: iosg train-dqn --run RUN --seed 0 && iosg train-classifiers --kind coordinator --data RUN --out COORDINATORS
+      --seed 0
+    metrics:
+      iteration: 1521
+      iosg_coordinator_val_auc: 0.8109
+      iosg_coordinator_tau: 0.0592
+      gti_coordinator_val_auc: 0.6744
+      gti_coordinator_tau: 0.1858
+      coordinator_grasps: 1260
+    shipped: coordination-default
