@@ -34,6 +34,7 @@ class DQNUpdateConfig:
     target_sync: int = 50          # copy the online weights to the target network every this many updates
     grad_clip: float = 10.0        # max gradient norm; 0 disables
     per_beta: float = 0.4          # importance-sampling exponent for the prioritised replay's weights
+    grasp_symmetry: bool = False   # also fit each grasp at rotation r + K/2: the same grasp for parallel jaws
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -124,11 +125,21 @@ def td_step(model: DQNModel, target_model: DQNModel, optimizer: torch.optim.Opti
     y = td_targets(target_model, torch.as_tensor(batch["reward"], dtype=torch.float32).to(device),
                    batch["next_state"].to(device), torch.as_tensor(batch["done"]).to(device), cfg.gamma)
     model.train()
-    q = executed_q(model, states, actions)
-    per_sample = F.huber_loss(q, y, reduction="none", delta=cfg.huber_delta)
-    wt = torch.ones_like(per_sample) if weights is None else torch.as_tensor(np.asarray(weights), dtype=torch.float32,
-                                                                             device=device)
-    loss = (per_sample * wt).mean()
+    wt = torch.ones_like(y) if weights is None else torch.as_tensor(np.asarray(weights), dtype=torch.float32,
+                                                                    device=device)
+    n = actions.shape[0]
+    fit_states, fit_actions, fit_y, fit_w = states, actions, y, wt
+    if cfg.grasp_symmetry:
+        rows = torch.nonzero(actions[:, 0] == 1).flatten()
+        if rows.numel():
+            mirrored = actions[rows].clone()
+            mirrored[:, 1] = (mirrored[:, 1] + model.config.num_rotations // 2) % model.config.num_rotations
+            fit_states, fit_actions = torch.cat([states, states[rows]]), torch.cat([actions, mirrored])
+            fit_y, fit_w = torch.cat([y, y[rows]]), torch.cat([wt, wt[rows]])
+    q_all = executed_q(model, fit_states, fit_actions)
+    per_sample = F.huber_loss(q_all, fit_y, reduction="none", delta=cfg.huber_delta)
+    loss = (per_sample * fit_w).mean()
+    q = q_all[:n]
     optimizer.zero_grad(set_to_none=True)
     loss.backward()
     if cfg.grad_clip > 0:

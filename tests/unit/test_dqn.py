@@ -269,6 +269,34 @@ def test_td_steps_on_one_repeated_batch_lower_the_loss():
     assert not any(p.requires_grad for p in target.parameters())
 
 
+def test_grasp_symmetry_also_fits_the_opposite_rotation():
+    torch.manual_seed(0)
+    model = small_model(32)
+    target = make_target(model)
+    batch = _batch(32, [True, True, True, True])        # targets are the rewards: 0.5, 1.0, 0.0, 0.25
+    k = model.config.num_rotations
+    mirrored = batch["action"].clone()
+    mirrored[:, 1] = (mirrored[:, 1] + k // 2) % k
+    grasps = batch["action"][:, 0] == 1
+
+    def opposite_error(m):
+        with torch.no_grad():
+            q = executed_q(m, batch["state"], mirrored)
+        return float((q[grasps] - batch["reward"][grasps]).abs().mean())
+
+    results = {}
+    for symmetric in (False, True):
+        torch.manual_seed(1)
+        m = small_model(32)
+        cfg = DQNUpdateConfig(grasp_symmetry=symmetric)
+        optimizer = make_optimizer(m, cfg)
+        for _ in range(100):
+            out = td_step(m, target, optimizer, batch, cfg)
+        assert out["td_errors"].shape == (4,)          # errors of the sampled transitions only
+        results[symmetric] = opposite_error(m)
+    assert results[True] < 0.4 * results[False], results
+
+
 def test_collate_builds_states_from_compact_replay_parts():
     rng = np.random.default_rng(0)
     color = rng.integers(0, 256, (32, 32, 3), dtype=np.uint8)
