@@ -223,6 +223,9 @@ def load_config(path: str | Path | None = None) -> DQNTrainConfig:
                         fix="fix the YAML syntax") from None
     cfg = config_from_dict(raw, str(file))
     check_config(cfg, str(file), file.parent)
+    for k, stage in enumerate(cfg.stages):          # scene files relative to the config file, recorded absolute
+        if Path(stage.scene).suffix in (".yaml", ".yml"):
+            cfg.stages[k].scene = str(training_scene_file(stage.scene, file.parent.resolve(), str(file)).resolve())
     return cfg
 
 
