@@ -84,7 +84,7 @@ def eval_roc_command(
 ):
     """ROC analysis of a coordinator on recorded grasps: AUC and Youden's tau (grasp iff p_c >= tau), one PNG."""
     from iosg_cli.errors import IosgError
-    from iosg_cli.evaluation.roc import load_scores, require_grasps, roc_figure, roc_summary
+    from iosg_cli.evaluation.roc import roc_analysis, roc_figure
     from iosg_cli.fileio import atomic_write_json, check_output_file, refuse_input_as_output
 
     if (data is None) == (scores is None):
@@ -102,24 +102,10 @@ def eval_roc_command(
             check_output_file(path, option)
     if json_out is not None and json_out.expanduser().resolve() == out.expanduser().resolve():
         raise IosgError("--json and --out name the same file", source="--json", fix="give two different paths")
-    model_tau, variant = None, None
-    if data is not None:
-        from iosg_cli.models.coordinator import load_coordinator
-        from iosg_cli.train.classifiers import score_samples
-        from iosg_cli.train.coordinator_data import data_folder, load_samples
-
-        net = load_coordinator(model)
-        source = str(data_folder(data))
-        samples = load_samples(data, up_to_iteration)
-        labels = samples["labels"]
-        values = score_samples(net, samples, source=source)
-        model_tau, variant = net.config.tau, net.config.variant
-    else:
-        source = str(scores)
-        values, labels = load_scores(scores)
-    require_grasps(len(labels), min_grasps, source=source)
-    summary = roc_summary(values, labels, tau=model_tau, source=source)
-    roc_figure(values, labels, out, tau=model_tau, title=variant or "", source=source)
+    result = roc_analysis(data=data, scores=scores, model=model, up_to_iteration=up_to_iteration,
+                          min_grasps=min_grasps)
+    summary, model_tau, variant = result["summary"], result["model_tau"], result["variant"]
+    roc_figure(result["values"], result["labels"], out, tau=model_tau, title=variant or "", source=result["source"])
     table = Table(title=f"ROC of grasp confidence on {summary['grasps']} grasps (grasp iff p_c >= tau)")
     for col in ("grasps", "successes", "AUC", "tau (Youden)", "J", "accuracy at tau", "model tau", "accuracy at it"):
         table.add_column(col)
