@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from iosg_cli.models.bundle import BUNDLE_FOLDERS
 from iosg_cli.policy.base import POLICIES, TrialContext
 from iosg_cli.types import Action, Observation, Primitive
 
@@ -184,12 +185,12 @@ class CoordinatorPolicy:
 
 def _make_iosg(model: str | None = None, tau: float | None = None, device: str | None = None, threshold: float = 0.5):
     """IOSG: f_a over the five features and m_t."""
-    return CoordinatorPolicy("iosg-coordinator", "coordinator", float(threshold), model, tau, device)
+    return CoordinatorPolicy("iosg-coordinator", BUNDLE_FOLDERS["iosg"], float(threshold), model, tau, device)
 
 
 def _make_gti(model: str | None = None, tau: float | None = None, device: str | None = None, threshold: float = 0.5):
     """GTI: the five-feature classifier."""
-    return CoordinatorPolicy("gti-coordinator", "gti-coordinator", float(threshold), model, tau, device)
+    return CoordinatorPolicy("gti-coordinator", BUNDLE_FOLDERS["gti"], float(threshold), model, tau, device)
 
 
 for _name, _factory in (("iosg-coordinator", _make_iosg), ("gti-coordinator", _make_gti)):

@@ -19,12 +19,10 @@ import numpy as np
 
 from iosg_cli.errors import IosgError
 from iosg_cli.fileio import current_umask, is_within, json_text
-
-VARIANTS = ("iosg", "gti")
+from iosg_cli.models.bundle import BUNDLE_FOLDERS as FOLDERS, VARIANTS
 
 
 METRICS_FILE = "metrics.json"
-FOLDERS = {"iosg": "coordinator", "gti": "gti-coordinator"}   # the names a policy bundle (dqn/ beside them) uses
 OUTPUT_ENTRIES = {*FOLDERS.values(), METRICS_FILE, *(f"roc-{v}.png" for v in VARIANTS),
                   *(f"validation-{v}.npz" for v in VARIANTS)}
 ARRAYS = ("val_scores", "val_labels")

@@ -18,9 +18,8 @@ from torch.nn import functional as F
 
 from iosg_cli.errors import IosgError
 from iosg_cli.evaluation.roc import roc_summary
+from iosg_cli.models.bundle import VARIANTS
 from iosg_cli.models.coordinator import CoordinatorModel
-
-VARIANTS = ("iosg", "gti")
 
 
 @dataclass

@@ -31,6 +31,7 @@ import numpy as np
 import torch
 
 from iosg_cli.errors import IosgError
+from iosg_cli.models.bundle import BUNDLE_FOLDERS
 from iosg_cli.fileio import atomic_write_json, atomic_write_text
 from iosg_cli.train.dqn_config import DQNTrainConfig, StageConfig
 from iosg_cli.types import Action, Primitive
@@ -361,7 +362,7 @@ class DQNTrainer:
             save_dqn(self.model, folder / "dqn")
             save_file({k: v.contiguous() for k, v in self.target.state_dict().items()}, str(folder / "target_dqn.safetensors"))
             for variant, model in self.coordinators.items():
-                save_coordinator(model, folder / ("coordinator" if variant == "iosg" else "gti-coordinator"))
+                save_coordinator(model, folder / BUNDLE_FOLDERS[variant])
                 tensors, scalars = optimizer_tensors(self.coord_optimizers[variant])
                 save_file(tensors or {"empty": torch.zeros(1)}, str(folder / f"optimizer_{variant}.safetensors"))
                 atomic_write_json(folder / f"optimizer_{variant}.json", scalars)
@@ -394,7 +395,7 @@ class DQNTrainer:
         self.target.load_state_dict(load_file(str(folder / "target_dqn.safetensors")))
         state = restore_optimizer(folder, self.optimizer)
         for variant in state.get("coordinators", []):
-            sub = folder / ("coordinator" if variant == "iosg" else "gti-coordinator")
+            sub = folder / BUNDLE_FOLDERS[variant]
             model = load_checkpoint(sub, "iosg-coordinator", CoordinatorModel).to(self.device)
             self.coordinators[variant] = model
             opt = torch.optim.Adam(model.parameters(), lr=self.config.coordinator.lr)

@@ -5,7 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 
-VARIANTS = ("iosg", "gti")
+from iosg_cli.models.bundle import VARIANTS
+
 N_FEATURES = 5
 
 
