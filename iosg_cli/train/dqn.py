@@ -247,7 +247,8 @@ class DQNTrainer:
             self.replay.add(self._transition(obs, action, reward, nxt, done))
         loss = float("nan")
         if stage.learn_dqn and len(self.replay) >= self.config.batch_size:
-            idx, batch, weights = self.replay.sample(self.config.batch_size, self.rng)
+            idx, batch, weights = self.replay.sample(self.config.batch_size, self.rng,
+                                                     beta=self.update_cfg.per_beta)
             out = td_step(self.model, self.target, self.optimizer, batch, self.update_cfg, weights)
             loss = float(out["loss"])
             if not (np.isfinite(loss) and np.isfinite(out["td_errors"]).all()):
