@@ -5,6 +5,7 @@ from __future__ import annotations
 import errno
 import json
 import os
+import shutil
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -187,3 +188,48 @@ def _check_output_file(path: Path, option: str) -> None:
     os.unlink(tmp)
     if path.exists() and not os.access(path, os.W_OK):
         raise IosgError(f"{path} is not writable", source=option, fix="choose a writable output file")
+
+
+def check_replaceable_folder(out: Path, force: bool, is_previous, replace_what: str, previous_name: str,
+                             fix_new: str, detail: str = "") -> bool:
+    """Refuse an ``--out`` folder a command may not write; True when it replaces the command's own earlier output.
+
+    A new or empty folder is fine; a link or a file is refused; a non-empty folder needs ``force`` and
+    ``is_previous(out)`` (made by the same command), since iosg never deletes what it did not write.
+    """
+    from iosg_cli.errors import IosgError
+
+    if out.is_symlink():
+        raise IosgError(f"{out} is a link", source="--out", fix=fix_new)
+    if not out.exists():
+        return False
+    if not out.is_dir():
+        raise IosgError(f"{out} is a file, not a folder", source="--out", fix=fix_new)
+    if not any(out.iterdir()):
+        return False
+    if not force:
+        raise IosgError(f"{out} exists and is not empty", source="--out",
+                        fix=f"give a new folder, or add --force to replace a previous {replace_what}")
+    if not is_previous(out):
+        held = ", ".join(sorted(e.name for e in out.iterdir())[:5])
+        raise IosgError(f"{out} is not a previous {previous_name} (it holds {held}){detail}", source="--out",
+                        fix=f"{fix_new}; iosg does not delete what it did not write")
+    return True
+
+
+def move_folder_into_place(tmp: Path, out: Path, replace: bool) -> None:
+    """Rename a finished folder to ``out``; a previous output there goes only once the new one is in place."""
+    if not replace:
+        if out.is_dir():
+            out.rmdir()                         # empty (checked): rename needs the name free
+        os.rename(tmp, out)
+        return
+    backup = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.previous-"))
+    os.rename(out, backup / out.name)
+    try:
+        os.rename(tmp, out)
+    except BaseException:
+        os.rename(backup / out.name, out)
+        backup.rmdir()
+        raise
+    shutil.rmtree(backup, ignore_errors=True)

@@ -14,7 +14,7 @@ from typing import Callable
 
 import numpy as np
 
-from iosg_cli.env import Environment, LoadReport, StepResult, TruthSource
+from iosg_cli.env import Environment, LoadReport, StepResult, TruthSource, describe_anomalies
 from iosg_cli.types import DEFAULT_NUM_ROTATIONS, Action, GroundTruth, Observation
 
 Perceive = Callable[[Observation, "GroundTruth | None"], Observation]
@@ -100,8 +100,6 @@ def rollout(env: Environment, scene, policy, task, *, seed: int | np.random.Gene
     episode = Episode(report, n_cluster=state.n_cluster, limit=state.limit,
                       anomalies=[a.to_dict() for a in (report.anomalies if report else [])])
     if report is not None and not report.valid:
-        from iosg_cli.env import describe_anomalies
-
         episode.valid, episode.reason = False, "invalid scene: " + describe_anomalies(report.anomalies)
         return episode
     policy.reset(TrialContext(scene_name or getattr(scene, "name", "scene"), getattr(scene, "task", "task"),
@@ -136,8 +134,6 @@ def rollout(env: Environment, scene, policy, task, *, seed: int | np.random.Gene
         if "lookahead_tries" in info:
             episode.lookahead_tries = (episode.lookahead_tries or 0) + int(info["lookahead_tries"])
         if not result.valid:
-            from iosg_cli.env import describe_anomalies
-
             step_reason = f"invalid after motion {state.motions}: " + describe_anomalies(result.anomalies)
         if on_step is not None:
             on_step(Transition(state.motions - 1, obs, action, result, next_obs, gt_before, gt, info,

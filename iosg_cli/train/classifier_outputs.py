@@ -18,7 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from iosg_cli.errors import IosgError
-from iosg_cli.fileio import current_umask, is_within, json_text
+from iosg_cli.fileio import (check_replaceable_folder, current_umask, is_within, json_text,
+                             move_folder_into_place)
 from iosg_cli.models.bundle import BUNDLE_FOLDERS as FOLDERS, VARIANTS
 
 
@@ -48,27 +49,14 @@ def check_output_folder(out: Path, inputs: list[Path], force: bool) -> bool:
         if is_within(target, source) or is_within(source, target):
             raise IosgError(f"{out} is, holds or lies inside the data folder {item}", source="--out",
                             fix="write the classifiers to a new folder outside the training run")
-    if out.is_symlink():
-        raise IosgError(f"{out} is a link", source="--out", fix="give a new folder")
-    if not out.exists():
-        return False
-    if not out.is_dir():
-        raise IosgError(f"{out} is a file, not a folder", source="--out", fix="give a new folder")
-    if not any(out.iterdir()):
-        return False
-    if not force:
-        raise IosgError(f"{out} exists and is not empty", source="--out",
-                        fix="give a new folder, or add --force to replace a previous train-classifiers output")
-    if not is_previous_output(out):
-        held = ", ".join(sorted(e.name for e in out.iterdir())[:5])
-        raise IosgError(f"{out} is not a previous train-classifiers output (it holds {held})", source="--out",
-                        fix="give a new folder; iosg does not delete what it did not write")
-    return True
+    return check_replaceable_folder(out, force, is_previous_output, "train-classifiers output",
+                                    "train-classifiers output", "give a new folder")
 
 
 def write_outputs(out: Path, results: dict, meta: dict, replace: bool) -> dict:
     """OUT/coordinator/ (f_a) and OUT/gti-coordinator/ checkpoints, roc-<variant>.png and
-    validation-<variant>.npz (scores, labels of the validation part) and metrics.json, written in a new folder renamed into place."""
+    validation-<variant>.npz (scores, labels of the validation part) and metrics.json, written in a new
+    folder renamed into place."""
     from iosg_cli.evaluation.roc import roc_figure
     from iosg_cli.models.coordinator import save_coordinator
 
@@ -87,26 +75,8 @@ def write_outputs(out: Path, results: dict, meta: dict, replace: bool) -> dict:
         (tmp / METRICS_FILE).write_text(json_text(report))
         for file in tmp.rglob("*"):          # ordinary modes (the checkpoint writer makes some files 0600)
             os.chmod(file, (0o777 if file.is_dir() else 0o666) & ~current_umask())
-        _move_into_place(tmp, out, replace)
+        move_folder_into_place(tmp, out, replace)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return report
-
-
-def _move_into_place(tmp: Path, out: Path, replace: bool) -> None:
-    """Rename the finished folder to ``out``; a previous output goes only once the new one is in place."""
-    if not replace:
-        if out.is_dir():
-            out.rmdir()                    # empty (checked)
-        os.rename(tmp, out)
-        return
-    backup = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.previous-"))
-    os.rename(out, backup / out.name)
-    try:
-        os.rename(tmp, out)
-    except BaseException:
-        os.rename(backup / out.name, out)
-        backup.rmdir()
-        raise
-    shutil.rmtree(backup, ignore_errors=True)

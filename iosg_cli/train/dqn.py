@@ -33,7 +33,7 @@ import torch
 from iosg_cli.errors import IosgError
 from iosg_cli.models.bundle import BUNDLE_FOLDERS
 from iosg_cli.fileio import atomic_write_json, atomic_write_text
-from iosg_cli.train.dqn_config import DQNTrainConfig, StageConfig
+from iosg_cli.train.dqn_config import DQNTrainConfig, StageConfig, training_scene_file
 from iosg_cli.types import Action, Primitive
 
 LOG_FIELDS = ("iteration", "stage", "episode", "primitive", "reward", "grasp_target", "loss", "epsilon", "p_c",
@@ -323,7 +323,7 @@ class DQNTrainer:
             while not self.done and (stop_at is None or self.iteration < stop_at):
                 stage = self.stage
                 if stage.scene not in scenes:
-                    scenes[stage.scene] = load_scene(_training_scene(stage.scene))
+                    scenes[stage.scene] = load_scene(training_scene_file(stage.scene))
                 scene = scenes[stage.scene]
                 scene.max_motions = self.config.episode_motions
                 seed = int(self.rng.integers(2 ** 31))
@@ -337,7 +337,7 @@ class DQNTrainer:
                 empty = 0 if self.iteration > before else empty + 1
                 if empty >= MAX_EMPTY_EPISODES:
                     raise IosgError(f"{empty} episodes in a row ended before the first motion (the scene does not "
-                                    f"load validly, or starts solved)", source=str(_training_scene(stage.scene)),
+                                    f"load validly, or starts solved)", source=str(training_scene_file(stage.scene)),
                                     field=f"stages[{self.stage_index}].scene", fix="check the scene with "
                                     "'iosg scenes render', or use another training scene")
                 handle.flush()
@@ -453,12 +453,6 @@ def set_normalisation(model, mean: np.ndarray, std: np.ndarray) -> None:
     model.config.feature_std = [float(v) for v in std]
     model.feature_mean.copy_(torch.as_tensor(model.config.feature_mean))
     model.feature_std.copy_(torch.as_tensor(model.config.feature_std))
-
-
-def _training_scene(name: str) -> Path:
-    from iosg_cli.train.dqn_config import training_scene_file
-
-    return training_scene_file(name)
 
 
 def read_log(path: Path) -> list[dict]:

@@ -24,7 +24,7 @@ from pathlib import Path
 import yaml
 
 from iosg_cli.errors import IosgError
-from iosg_cli.fileio import current_umask, is_within
+from iosg_cli.fileio import check_replaceable_folder, current_umask, is_within, move_folder_into_place
 from iosg_cli.models.bundle import BUNDLE_FOLDERS
 from iosg_cli.train.checkpoints import last_checkpoint
 from iosg_cli.zoo.resolve import sha256_file
@@ -75,42 +75,10 @@ def check_export_target(out: Path, inputs: list[Path], force: bool) -> bool:
         if is_within(item.expanduser().resolve(), target):
             raise IosgError(f"{out} is or contains the input {item}", source="--out",
                             fix="export to a new folder outside the training run")
-    if out.is_symlink():
-        raise IosgError(f"{out} is a link", source="--out", fix="give a new folder for the export")
-    if not out.exists():
-        return False
-    if not out.is_dir():
-        raise IosgError(f"{out} is a file, not a folder", source="--out", fix="give a new folder for the export")
-    if not any(out.iterdir()):
-        return False
-    if not force:
-        raise IosgError(f"{out} exists and is not empty", source="--out",
-                        fix="give a new folder, or add --force to replace a previous export there")
-    if not is_previous_export(out):
-        held = ", ".join(sorted(e.name for e in out.iterdir())[:5])
-        raise IosgError(f"{out} is not a previous export (it holds {held}); --force only replaces a folder "
-                        f"with nothing but {', '.join(EXPORT_FILES)} (or a bundle's {', '.join(BUNDLE_PARTS)}/, "
-                        f"{', '.join(BUNDLE_FILES)})", source="--out",
-                        fix="give a new folder for the export; iosg does not delete what it did not write")
-    return True
-
-
-def _move_into_place(tmp: Path, out: Path, replace: bool) -> None:
-    """Rename the finished export to ``out``; a previous export there goes only once the new one is in place."""
-    if not replace:
-        if out.is_dir():
-            out.rmdir()                         # empty (checked): rename needs the name free
-        os.rename(tmp, out)
-        return
-    backup = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.previous-"))
-    os.rename(out, backup / out.name)
-    try:
-        os.rename(tmp, out)
-    except BaseException:
-        os.rename(backup / out.name, out)
-        backup.rmdir()
-        raise
-    shutil.rmtree(backup, ignore_errors=True)
+    return check_replaceable_folder(
+        out, force, is_previous_export, "export there", "export", "give a new folder for the export",
+        detail=f"; --force only replaces a folder with nothing but {', '.join(EXPORT_FILES)} (or a bundle's "
+               f"{', '.join(BUNDLE_PARTS)}/, {', '.join(BUNDLE_FILES)})")
 
 
 def export_run(run_dir: str | Path, name: str, out: str | Path, license: str = "MIT", force: bool = False,
@@ -176,7 +144,7 @@ def _export(out: Path, inputs: list[Path], force: bool, write, check) -> Path:
                         fix="choose a writable location for the export") from None
     try:
         write(tmp)
-        _move_into_place(tmp, out, replace)
+        move_folder_into_place(tmp, out, replace)
     except OSError as exc:          # e.g. a still-training run dropped the checkpoint while it was copied
         shutil.rmtree(tmp, ignore_errors=True)
         raise IosgError(f"the export failed and was not written ({exc.strerror or exc}: {exc.filename})",
