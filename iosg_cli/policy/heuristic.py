@@ -49,6 +49,7 @@ class HeuristicPolicy:
         self.motions_left = 5
         self.K = DEFAULT_NUM_ROTATIONS
         self.tries = {"grasp": 0, "push": 0, "grasp_after_push": 0}
+        self.grasp_tries: list[tuple[Action, bool]] = []    # grasps simulated on this decision's state
 
     def decision_info(self) -> dict:
         """Simulated look-ahead tries of the last decision, by kind and in total."""
@@ -68,6 +69,7 @@ class HeuristicPolicy:
         depth = obs.heightmaps.depth
         self.motions_left -= 1
         self.tries = dict.fromkeys(self.tries, 0)
+        self.grasp_tries = []
         target = env.target
         if target is None:
             return self._fallback(obs)
@@ -213,7 +215,9 @@ class HeuristicPolicy:
         self.tries["grasp"] += 1
         with env.lookahead():
             out = env.execute(Primitive.GRASP, pos, theta, surface)
-            return out.held_body == env.target.body
+            held = out.held_body == env.target.body
+        self.grasp_tries.append((action, bool(held)))
+        return held
 
     def _score_push(self, action: Action, depth: np.ndarray, exploring: bool, threshold: int) -> float:
         env = self.env

@@ -245,16 +245,21 @@ class DQNTrainer:
         done = bool(tr.result.grasped_target or (tr.truth_after is not None and tr.truth_after.target_id is None))
         if tr.result.valid:                      # a motion the simulator got wrong teaches nothing
             self.replay.add(self._transition(obs, action, reward, nxt, done))
-        loss = float("nan")
-        if stage.learn_dqn and len(self.replay) >= self.config.batch_size:
+        if stage.kind == "oracle" and tr.result.valid and policy.oracle is not None:
+            self._add_oracle_tries(policy.oracle.grasp_tries, action, obs, d, tr.truth_before)
+        losses = []
+        for _ in range(stage.updates if stage.learn_dqn else 0):
+            if len(self.replay) < self.config.batch_size:
+                break
             idx, batch, weights = self.replay.sample(self.config.batch_size, self.rng,
                                                      beta=self.update_cfg.per_beta)
             out = td_step(self.model, self.target, self.optimizer, batch, self.update_cfg, weights)
-            loss = float(out["loss"])
-            if not (np.isfinite(loss) and np.isfinite(out["td_errors"]).all()):
+            losses.append(float(out["loss"]))
+            if not (np.isfinite(losses[-1]) and np.isfinite(out["td_errors"]).all()):
                 raise IosgError(f"the TD loss is not finite at iteration {self.iteration + 1}", source=str(self.run_dir),
                                 fix="lower lr in the training config, or resume from an earlier checkpoint")
             self.replay.update_priorities(idx, out["td_errors"])
+        loss = float(np.mean(losses)) if losses else float("nan")
         self.iteration += 1
         if self.iteration % self.config.target_sync == 0:
             sync_target(self.model, self.target)
@@ -265,11 +270,7 @@ class DQNTrainer:
             grasped_target = int(tr.result.grasped_target)
             self.grasp_window.append(grasped_target)
             if d is not None and tr.result.valid:    # features and m_t of the grasp executed, with its label
-                features, crop = grasp_sample(d, action.r, action.i, action.j)
-                self.coord_samples["features"].append(features.astype(np.float32))
-                self.coord_samples["crops"].append(crop.astype(np.float16))
-                self.coord_samples["labels"].append(grasped_target)
-                self.recorder.add(features, crop, grasped_target, self.iteration)
+                self._record_grasp(*grasp_sample(d, action.r, action.i, action.j), grasped_target)
                 if d.p_c is not None and (action.r, action.i, action.j) == d.grasp:
                     self.coord_window.append(int((d.p_c >= self.config.coordinator.tau) == bool(grasped_target)))
         coord_loss = float("nan")
@@ -283,6 +284,32 @@ class DQNTrainer:
         self._iteration_started = time.perf_counter()
         if self.progress:
             self.progress(rec, self)
+
+    def _add_oracle_tries(self, tries, executed: Action, obs, d, truth) -> None:
+        """The grasps the oracle simulated on this state, as labelled grasp transitions and coordinator samples.
+
+        The simulator undid each try, so its next state is taken as the state itself (a failed grasp leaves
+        the scene nearly as it was; a grasp that held the target ends the episode and needs none).
+        """
+        from iosg_cli.policy.coordinator import grasp_sample
+        from iosg_cli.tasks.rewards import grasp_reward, visible_target
+
+        mask = visible_target(truth)
+        for action, held in tries:
+            if (action.primitive, action.r, action.i, action.j) == (executed.primitive, executed.r, executed.i,
+                                                                     executed.j):
+                continue                         # the executed motion is recorded with its real outcome
+            inside = bool(mask[action.i, action.j]) if mask is not None else False
+            self.replay.add(self._transition(obs, action, grasp_reward(held, inside), obs, held))
+            if d is not None:
+                self._record_grasp(*grasp_sample(d, action.r, action.i, action.j), int(held))
+
+    def _record_grasp(self, features: np.ndarray, crop: np.ndarray, label: int) -> None:
+        """A coordinator sample (five features, m_t, target grasped): kept for f_a and written to RUN/coordinator."""
+        self.coord_samples["features"].append(features.astype(np.float32))
+        self.coord_samples["crops"].append(crop.astype(np.float16))
+        self.coord_samples["labels"].append(label)
+        self.recorder.add(features, crop, label, self.iteration)
 
     def _transition(self, obs, action: Action, reward: float, nxt, done: bool) -> dict:
         from iosg_cli.policy.coordinator import similarity_input

@@ -30,6 +30,7 @@ class StageConfig:
     target_location: float = 0.0    # chance (times epsilon/epsilon_start) of a random pixel where S says target
     train_coordinator: bool = False  # update f_a and the GTI classifier during this stage
     learn_dqn: bool = True
+    updates: int = 1                # TD updates (batches from the replay) per iteration
 
 
 @dataclass
@@ -123,9 +124,10 @@ def config_from_dict(raw: dict, source: str = "training config") -> DQNTrainConf
         if stage.kind not in STAGE_KINDS:
             raise IosgError(f"unknown stage kind {stage.kind!r}", source=source, field=where + "kind",
                             fix=f"use one of: {', '.join(STAGE_KINDS)}")
-        if stage.iterations < 1:
-            raise IosgError("iterations must be at least 1", source=source, field=where + "iterations",
-                            fix="give a positive count")
+        for name in ("iterations", "updates"):
+            if getattr(stage, name) < 1:
+                raise IosgError(f"{name} must be at least 1", source=source, field=where + name,
+                                fix="give a positive count")
         for name in ("epsilon_start", "epsilon_end", "random_location", "target_location"):
             if not 0.0 <= getattr(stage, name) <= 1.0:
                 raise IosgError(f"{name} must lie in [0, 1]", source=source, field=where + name, fix="give a probability")
@@ -229,11 +231,16 @@ def load_config(path: str | Path | None = None) -> DQNTrainConfig:
     return cfg
 
 
-def with_oracle_warm_start(cfg: DQNTrainConfig, iterations: int) -> DQNTrainConfig:
-    """The config with a first stage of the heuristic oracle's demonstrations (``--warm-start oracle``)."""
+def with_oracle_warm_start(cfg: DQNTrainConfig, iterations: int, updates: int = 4) -> DQNTrainConfig:
+    """The config with a first stage of the heuristic oracle's demonstrations (``--warm-start oracle``).
+
+    The oracle's motions are slow (it simulates its candidates first), so the stage makes ``updates`` TD
+    updates per motion; the grasps it simulated are recorded as labelled grasps too.
+    """
     from dataclasses import replace
 
     first = cfg.stages[0]
     demo = StageConfig(name="warm-start-oracle", kind="oracle", iterations=int(iterations), scene=first.scene,
-                       epsilon_start=0.0, epsilon_end=0.0, random_location=0.0, target_location=0.0)
+                       epsilon_start=0.0, epsilon_end=0.0, random_location=0.0, target_location=0.0,
+                       updates=int(updates))
     return replace(cfg, stages=[demo, *cfg.stages])

@@ -1,5 +1,5 @@
 # iosg train-dqn: the default schedule (the IOSG paper's stages 1-3), sized for 2 CPU cores.
-# An iteration is one motion in the simulator followed by one TD update.
+# An iteration is one motion in the simulator followed by one TD update (a stage's `updates:` makes more).
 similarity: tsn              # S from the depth segmenter + the shipped TSN (use oracle for the ablation)
 segmenter: depth
 gamma: 0.5                   # VPG / GTI discount

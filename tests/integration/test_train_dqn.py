@@ -23,7 +23,8 @@ target_sync: 5
 dqn: {width: 4, num_rotations: 8, rotate_stride: 4}
 coordinator: {min_samples: 2, batch_size: 4, update_every: 2, steps_per_update: 1}
 stages:
-  - {name: s1, kind: greedy, iterations: 5, scene: stage1-3-obstacles, epsilon_start: 0.5, epsilon_end: 0.3}
+  - {name: s1, kind: greedy, iterations: 5, scene: stage1-3-obstacles, epsilon_start: 0.5, epsilon_end: 0.3,
+     updates: 2}
   - {name: s2, kind: grasp-only, iterations: 3, scene: stage1-3-obstacles, train_coordinator: true}
   - {name: s3, kind: coordinator, iterations: 3, scene: stage1-3-obstacles, train_coordinator: true}
 """
@@ -140,5 +141,11 @@ def test_warm_start_from_the_oracle_comes_first_and_is_recorded(tmp_path):
 
     recorded = json.loads((run / "iosg-run.json").read_text())["config"]["stages"]
     assert recorded[0]["kind"] == "oracle" and recorded[0]["iterations"] == 2
+    # the grasps the oracle simulated before acting are labelled transitions too: more than one per motion
+    from iosg_cli.train.replay import PrioritizedReplay
+
+    last = (run / "checkpoints" / "last").read_text().strip()
+    replay = PrioritizedReplay.load(run / "checkpoints" / last / "replay.npz")
+    assert len(replay) > len(log)
     res = iosg("train-dqn", "--run", str(tmp_path / "x"), "--warm-start", "teacher")
     assert res.returncode == 2 and "--warm-start" in res.stderr

@@ -15,6 +15,7 @@ def test_the_shipped_default_has_the_papers_stages():
     assert cfg.gamma == 0.5 and cfg.lr == 5e-4 and cfg.total_iterations == sum(s.iterations for s in cfg.stages)
     warm = with_oracle_warm_start(cfg, 50)
     assert warm.stages[0].kind == "oracle" and warm.total_iterations == cfg.total_iterations + 50
+    assert warm.stages[0].updates == 4 and all(s.updates == 1 for s in warm.stages[1:])
 
 
 def test_scene_files_are_found_beside_the_config_wherever_it_runs(tmp_path, monkeypatch):
@@ -29,6 +30,7 @@ def test_scene_files_are_found_beside_the_config_wherever_it_runs(tmp_path, monk
     ("gamma: 1.5\nstages:\n  - {name: a}\n", "gamma"),
     ("stages:\n  - {name: a, epsilon_start: 2}\n", "stages[0].epsilon_start"),
     ("stages:\n  - {name: a, iterations: 0}\n", "stages[0].iterations"),
+    ("stages:\n  - {name: a, updates: 0}\n", "stages[0].updates"),
     ("stages: []\n", "stages"),
     ("coordinator: {tau: 3}\nstages:\n  - {name: a}\n", "coordinator.tau"),
     ("dqn: {trunk: vgg}\nstages:\n  - {name: a}\n", "dqn"),
