@@ -97,13 +97,20 @@ def table() -> str:
                         f"{d['ms_median']:.1f} ms median, {d['ms_p90']:.1f} ms p90 | <= 50 ms | {th} CPU threads |")
         t = coord.get("training")
         if t:
-            rows.append(f"| one `train-dqn` iteration (motion, perception with the TSN, TD update), run `{t['run']}` | "
-                        f"{t['s_median']:.3f} s median, {t['s_p90']:.3f} s p90 ({t['iterations']} iterations) | "
-                        f"<= 0.8 s | 2 CPU cores |")
+            warm = t.get("warm_start_iterations") or 0
+            if warm:
+                rows.append(f"| one `train-dqn` iteration after the warm start (motion, perception with the TSN, "
+                            f"TD updates), run `{t['run']}` | {t['s_median_after_warm_start']:.3f} s median "
+                            f"({t['iterations'] - warm} iterations; the oracle's {warm}: "
+                            f"{t['s_median_warm_start']:.2f} s median) | <= 0.8 s | 2 CPU cores |")
+            else:
+                rows.append(f"| one `train-dqn` iteration (motion, perception with the TSN, TD update), run "
+                            f"`{t['run']}` | {t['s_median']:.3f} s median, {t['s_p90']:.3f} s p90 "
+                            f"({t['iterations']} iterations) | <= 0.8 s | 2 CPU cores |")
             if t.get("wall_hours") is not None:
-                rows.append(f"| the shipped model's `train-dqn` run ({t['iterations']} iterations: an interim "
-                            f"checkpoint of the default schedule) | {t['wall_hours']:.2f} h wall | whole run <= 2 h | "
-                            f"2 CPU cores |")
+                how = f"a warm start of {warm} oracle iterations, then stages 1-3" if warm else "from scratch"
+                rows.append(f"| the shipped model's `train-dqn` run ({t['iterations']} iterations, {how}) | "
+                            f"{t['wall_hours']:.2f} h wall | whole run <= 2 h | 2 CPU cores |")
     bar = {"coordination": ">= 90 %, <= 3.0 motions", "confusing": ">= 85 %"}
     for group in ("coordination", "confusing"):
         for policy in ("iosg-coordinator", "gti-coordinator"):

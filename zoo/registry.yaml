@@ -26,28 +26,36 @@ models:
       score_15_segments_ms: 11.1
   - name: coordination-default
     kind: bundle
-    description: push-grasp DQN + coordinator, gti-coordinator from train-dqn run dqn-default, iteration 1521
+    description: push-grasp DQN + coordinator, gti-coordinator from train-dqn run dqn-warm2, iteration 1355
     files:
     - path: dqn/config.json
       sha256: b7f938d75caea742bc80fb0a5831afe9460e9034b9fe924f0c9908508af427f1
     - path: dqn/model.safetensors
-      sha256: f0c20ee7d9c0d491cc45fae7a4bdff4304efc0bd4fad4c86c4d1747a6f73178b
+      sha256: 1c2eb77e4e28c398f2b7a4c56048a169ea22f9619b50728f475536d6375f5438
     - path: coordinator/config.json
-      sha256: 5df3aee8071cd9d30b562328f972df3851fbc5118902804c6daabe40df7e9f2a
+      sha256: a996903657d2416825c269d946fef981b3303908ca2286e9ae51d4e0906c589c
     - path: coordinator/model.safetensors
-      sha256: d9306410223d0be26d5f2c04c1771af1ae2af8782567ec96cc370b21ab0feb05
+      sha256: f92deb303d26624879c21ae3b48307fea64acbb493231a6693c3361e694b79d3
     - path: gti-coordinator/config.json
-      sha256: 4a441a5c2b4f6b97f6190e72c9bbdf740da1758f2aeeed6cc280599734d64435
+      sha256: 8f05c6c6b57e87b4935ee97946b9c8375f4c85d03778f48a91b6011790f08d5b
     - path: gti-coordinator/model.safetensors
-      sha256: 81eb2fab1b826b028cf1c08c44c8cb9de326d07492458ab7638e9c9dfa7060fb
+      sha256: 121084d124070ce388e993fc82805760fe63ecde23ff0376c7edecdccfdbd370
     license: MIT
-    command: iosg train-dqn --run RUN --seed 0 && iosg train-classifiers --kind coordinator --data RUN --out COORDINATORS
-      --seed 0
+    command: iosg train-dqn --run RUN --seed 0 --config train-config.yaml && iosg train-classifiers --kind coordinator
+      --data RUN --out COORDINATORS --seed 0
     metrics:
-      iteration: 1521
-      iosg_coordinator_val_auc: 0.8109
-      iosg_coordinator_tau: 0.0592
-      gti_coordinator_val_auc: 0.6744
-      gti_coordinator_tau: 0.1858
-      coordinator_grasps: 1260
+      iteration: 1355
+      episodes: 397
+      stage: stage3-coordinator
+      finished: true
+      grasps: 781
+      target_grasp_rate_last_200: 0.39
+      coordinator_accuracy_last_200: 0.58
+      median_iteration_seconds: 2.8441
+      wall_hours: 1.486
+      iosg_coordinator_val_auc: 0.808
+      iosg_coordinator_tau: 0.0977
+      gti_coordinator_val_auc: 0.7155
+      gti_coordinator_tau: 0.3148
+      coordinator_grasps: 1010
     shipped: coordination-default

@@ -16,3 +16,16 @@ def check_device(device: str, option: str = "--device") -> str:
             raise IosgError("torch sees no CUDA device", source=option, fix="use --device cpu")
         return device
     raise IosgError(f"unknown device {device!r}", source=option, fix="use cpu or cuda")
+
+
+def flush_denormals() -> None:
+    """Treat denormal floats as zero in CPU math (x86 flush-to-zero / denormals-are-zero).
+
+    Trained weights can drive activations into the denormal range, where CPU convolutions get
+    several times slower (the shipped DQN: 118 ms a decision instead of 31 ms on 2 cores). Called
+    when a model is loaded or a training run starts, before torch starts its worker threads, which
+    inherit the setting; values below 1.2e-38 become 0, which changes no result that matters.
+    """
+    import torch
+
+    torch.set_flush_denormal(True)

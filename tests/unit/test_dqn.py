@@ -316,3 +316,19 @@ def test_importing_the_dqn_modules_leaves_pybullet_out():
     code = ("import sys, iosg_cli.models.dqn, iosg_cli.train.dqn_update, iosg_cli.train.replay; "
             "assert 'pybullet' not in sys.modules, 'pybullet imported'")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_loading_a_dqn_makes_cpu_math_flush_denormals():
+    # trained weights drive activations into the denormal range, where CPU convolutions get several
+    # times slower: loading a model turns flush-to-zero on (a fresh process, as a user's would be)
+    import subprocess
+    import sys
+
+    code = ("import torch\n"
+            "before = (torch.tensor([1e-40]) * 1.0).item()\n"
+            "from iosg_cli.policy.coordinator import load_bundle\n"
+            "load_bundle('zoo:coordination-default', 'coordinator')\n"
+            "after = (torch.tensor([1e-40]) * 1.0).item()\n"
+            "print(before > 0, after == 0)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["True", "True"]

@@ -222,7 +222,10 @@ class DQNModel(nn.Module, PyTorchModelHubMixin, library_name="iosg", tags=["iosg
     """Push and grasp Q-maps for K rotations; keyword arguments are the fields of ``DQNConfig``."""
 
     def __init__(self, **config):
+        from iosg_cli.models.device import flush_denormals
+
         super().__init__()
+        flush_denormals()              # trained weights make denormal activations: slow CPU math without this
         names = {f.name for f in fields(DQNConfig)}
         self.config = DQNConfig(**{k: v for k, v in config.items() if k in names}).validate()
         c = self.config
