@@ -73,11 +73,11 @@ def training_times(run: Path) -> dict:
         import json
 
         stages = json.loads((run / "iosg-run.json").read_text()).get("config", {}).get("stages", [])
-    oracle = sum(int(s.get("iterations", 0)) for s in stages if s.get("kind") == "oracle")
-    oracle_rows = [float(r["seconds"]) for r in rows if r["stage"].startswith("warm-start")]
-    return {"run": run.name, "iterations": len(rows), "warm_start_iterations": oracle,
-            "s_median_after_warm_start": float(np.median([float(r["seconds"]) for r in rows
-                                                          if not r["stage"].startswith("warm-start")] or [np.nan])),
+    oracle_stages = {s.get("name") for s in stages if s.get("kind") == "oracle"}
+    oracle_rows = [float(r["seconds"]) for r in rows if r["stage"] in oracle_stages]
+    other_rows = [float(r["seconds"]) for r in rows if r["stage"] not in oracle_stages]
+    return {"run": run.name, "iterations": len(rows), "warm_start_iterations": len(oracle_rows),
+            "s_median_after_warm_start": float(np.median(other_rows)) if other_rows else None,
             "s_median_warm_start": float(np.median(oracle_rows)) if oracle_rows else None,
             "s_median": float(np.median(seconds)),
             "s_p90": float(np.percentile(seconds, 90)), "sum_of_iterations_h": float(seconds.sum() / 3600.0),

@@ -23,8 +23,9 @@ def flush_denormals() -> None:
 
     Trained weights can drive activations into the denormal range, where CPU convolutions get
     several times slower (the shipped DQN: 118 ms a decision instead of 31 ms on 2 cores). Called
-    when a model is loaded or a training run starts, before torch starts its worker threads, which
-    inherit the setting; values below 1.2e-38 become 0, which changes no result that matters.
+    whenever a DQN is built (loaded, or created for training), normally before torch starts its
+    worker threads, which inherit the setting; values below 1.2e-38 become 0, which changes no
+    result that matters.
     """
     import torch
 
