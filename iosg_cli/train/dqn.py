@@ -154,7 +154,8 @@ class DQNTrainer:
         self.target = DQNModel(**config.dqn).to(device)
         self.target.load_state_dict(self.model.state_dict())
         self.update_cfg = DQNUpdateConfig(gamma=config.gamma, lr=config.lr, batch_size=config.batch_size,
-                                          target_sync=config.target_sync, grasp_symmetry=config.grasp_symmetry)
+                                          target_sync=config.target_sync, grasp_symmetry=config.grasp_symmetry,
+                                          double_dqn=config.double_dqn)
         self.optimizer = make_optimizer(self.model, self.update_cfg)
         self.replay = PrioritizedReplay(config.replay_capacity, alpha=config.replay_alpha)
         self.coordinators: dict = {}

@@ -54,6 +54,7 @@ class DQNTrainConfig:
     replay_capacity: int = 1500
     replay_alpha: float = 0.6
     grasp_symmetry: bool = False    # also fit each grasp at rotation r + K/2 (VPG's symmetric grasps)
+    double_dqn: bool = False        # future value: the target network at the online network's best action
     episode_motions: int = 10       # a training episode ends after this many motions (or the target grasped)
     checkpoint_every: int = 250     # a checkpoint at the first episode end after this many iterations
     keep_checkpoints: int = 2

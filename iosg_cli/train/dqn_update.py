@@ -35,6 +35,7 @@ class DQNUpdateConfig:
     grad_clip: float = 10.0        # max gradient norm; 0 disables
     per_beta: float = 0.4          # importance-sampling exponent for the prioritised replay's weights
     grasp_symmetry: bool = False   # also fit each grasp at rotation r + K/2: the same grasp for parallel jaws
+    double_dqn: bool = False       # the online network picks the next action, the target network values it
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -77,20 +78,35 @@ def collate(transitions: list[dict], device=None) -> dict:
             "done": torch.as_tensor([bool(t["done"]) for t in transitions], dtype=torch.bool, device=device)}
 
 
+def _all_q(model: DQNModel, states: torch.Tensor) -> torch.Tensor:
+    """Both heads' Q-maps of each state flattened into one row: (B, 2 * K * H * W), in eval mode."""
+    was_training = model.training
+    model.eval()
+    q_push, q_grasp = model(states)
+    model.train(was_training)
+    return torch.cat([q_push.flatten(1), q_grasp.flatten(1)], 1)
+
+
 @torch.no_grad()
 def td_targets(target_model: DQNModel, rewards: torch.Tensor, next_states: torch.Tensor, dones: torch.Tensor,
-               gamma: float) -> torch.Tensor:
-    """y = r + gamma * max over both heads, rotations and pixels of Q_target(s'); y = r where done. Shape (B,)."""
+               gamma: float, online_model: DQNModel | None = None) -> torch.Tensor:
+    """y = r + gamma * max over both heads, rotations and pixels of Q_target(s'); y = r where done. Shape (B,).
+
+    With ``online_model`` (double DQN, van Hasselt et al. 2016) the future value is Q_target(s', a*) at the
+    online network's best action a*, which curbs the overestimation of a maximum over 2 x K x H x W noisy values.
+    """
     rewards = torch.as_tensor(rewards, dtype=torch.float32)
     dones = torch.as_tensor(dones, dtype=torch.bool, device=rewards.device)
     future = torch.zeros_like(rewards)
     live = torch.nonzero(~dones).flatten()
     if live.numel():
-        was_training = target_model.training
-        target_model.eval()
-        q_push, q_grasp = target_model(next_states[live.to(next_states.device)].float())
-        target_model.train(was_training)
-        best = torch.maximum(q_push.flatten(1).amax(1), q_grasp.flatten(1).amax(1))
+        nxt = next_states[live.to(next_states.device)].float()
+        q_target = _all_q(target_model, nxt)
+        if online_model is None:
+            best = q_target.amax(1)
+        else:
+            choice = _all_q(online_model, nxt).argmax(1, keepdim=True)
+            best = q_target.gather(1, choice.to(q_target.device))[:, 0]
         future[live] = best.to(future.device, future.dtype)
     return rewards + gamma * future
 
@@ -123,7 +139,8 @@ def td_step(model: DQNModel, target_model: DQNModel, optimizer: torch.optim.Opti
     if bool((i < 0).any() or (i >= h).any() or (j < 0).any() or (j >= w).any()):
         raise ValueError(f"action pixels must lie inside the {h}x{w} heightmap")
     y = td_targets(target_model, torch.as_tensor(batch["reward"], dtype=torch.float32).to(device),
-                   batch["next_state"].to(device), torch.as_tensor(batch["done"]).to(device), cfg.gamma)
+                   batch["next_state"].to(device), torch.as_tensor(batch["done"]).to(device), cfg.gamma,
+                   online_model=model if cfg.double_dqn else None)
     model.train()
     wt = torch.ones_like(y) if weights is None else torch.as_tensor(np.asarray(weights), dtype=torch.float32,
                                                                     device=device)

@@ -237,6 +237,27 @@ def test_td_targets_are_the_reward_when_done_and_bootstrap_from_both_heads_other
     assert torch.equal(all_done, batch["reward"])
 
 
+def test_double_dqn_values_the_online_networks_choice_with_the_target_network():
+    target = make_target(small_model(32))
+    torch.manual_seed(7)
+    online = DQNModel(heightmap_size=32)          # other weights: its best action differs from the target's
+    batch = _batch(32, [False, False, True, False])
+    plain = td_targets(target, batch["reward"], batch["next_state"], batch["done"], 0.5)
+    double = td_targets(target, batch["reward"], batch["next_state"], batch["done"], 0.5, online_model=online)
+    same = td_targets(target, batch["reward"], batch["next_state"], batch["done"], 0.5, online_model=target)
+    assert torch.allclose(same, plain)
+    with torch.no_grad():
+        tp, tg = target(batch["next_state"])
+        op, og = online(batch["next_state"])
+    for b in (0, 1, 3):
+        flat_t, flat_o = torch.cat([tp[b].flatten(), tg[b].flatten()]), torch.cat([op[b].flatten(), og[b].flatten()])
+        expected = float(batch["reward"][b]) + 0.5 * float(flat_t[flat_o.argmax()])
+        assert float(double[b]) == pytest.approx(expected, abs=1e-5)
+        assert float(double[b]) <= float(plain[b]) + 1e-6
+    assert float(double[2]) == float(batch["reward"][2])
+    assert bool((double < plain - 1e-6).any())     # a real difference, not the plain maximum again
+
+
 def test_executed_q_reads_the_executed_primitive_rotation_and_pixel():
     model = small_model(32)
     batch = _batch(32, [False] * 4)
