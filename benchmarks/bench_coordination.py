@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import os
 import platform
 import time
@@ -64,14 +65,10 @@ def training_times(run: Path) -> dict:
     state = {}
     pointer = run / "checkpoints" / "last"
     if pointer.is_file():
-        import json
-
         state = json.loads((run / "checkpoints" / pointer.read_text().strip() / "trainer_state.json").read_text())
     wall = state.get("wall_seconds")
     stages = []
     if (run / "iosg-run.json").is_file():
-        import json
-
         stages = json.loads((run / "iosg-run.json").read_text()).get("config", {}).get("stages", [])
     oracle_stages = {s.get("name") for s in stages if s.get("kind") == "oracle"}
     oracle_rows = [float(r["seconds"]) for r in rows if r["stage"] in oracle_stages]

@@ -31,8 +31,8 @@ import numpy as np
 import torch
 
 from iosg_cli.errors import IosgError
-from iosg_cli.models.bundle import BUNDLE_FOLDERS
 from iosg_cli.fileio import atomic_write_json, atomic_write_text
+from iosg_cli.models.bundle import BUNDLE_FOLDERS
 from iosg_cli.train.dqn_config import DQNTrainConfig, StageConfig, training_scene_file
 from iosg_cli.types import Action, Primitive
 
@@ -297,11 +297,10 @@ class DQNTrainer:
 
         mask = visible_target(truth)
         for action, held in tries:
-            if (action.primitive, action.r, action.i, action.j) == (executed.primitive, executed.r, executed.i,
-                                                                     executed.j):
+            if action == executed:
                 continue                         # the executed motion is recorded with its real outcome
-            inside = bool(mask[action.i, action.j]) if mask is not None else False
-            self.replay.add(self._transition(obs, action, grasp_reward(held, inside), obs, held))
+            reward = grasp_reward(held, bool(mask[action.i, action.j]))
+            self.replay.add(self._transition(obs, action, reward, obs, held))
             if d is not None:
                 self._record_grasp(*grasp_sample(d, action.r, action.i, action.j), int(held))
 
