@@ -48,6 +48,9 @@ def eval_command(
     tau: Optional[float] = typer.Option(None, "--tau", help="Grasp threshold of a coordinator policy "
                                                             "(default: the one its checkpoint was given by ROC)."),
     device: str = typer.Option("cpu", "--device", help="cpu, or cuda for learned policies when torch sees a GPU."),
+    avoid_failed: bool = typer.Option(True, "--avoid-failed/--repeat-failed",
+                                      help="Coordinator policies: skip a push or grasp that just failed on an "
+                                           "unchanged scene (VPG's change detection, GTI's failure map)."),
 ):
     """Run a policy on scenes, N trials each, with the paper's protocol; print a table and write JSON."""
     from iosg_cli.evaluation.inputs import similarity_model_inputs
@@ -100,7 +103,7 @@ def eval_command(
 
         folder = resolve_bundle(model)                   # resolve (and pull) once, before the workers start
         factory(model=str(folder), tau=tau)              # and check that the models load
-        options = (("model", str(folder)), ("tau", tau), ("device", device))
+        options = (("model", str(folder)), ("tau", tau), ("device", device), ("avoid_failed", avoid_failed))
     elif tau is not None:
         raise IosgError(f"policy {policy!r} has no grasp threshold", source="--tau",
                         fix="use --tau with iosg-coordinator or gti-coordinator")

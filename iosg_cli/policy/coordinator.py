@@ -22,6 +22,7 @@ import numpy as np
 
 from iosg_cli.models.bundle import BUNDLE_FOLDERS
 from iosg_cli.policy.base import POLICIES, TrialContext
+from iosg_cli.policy.failure_memory import FailureMemory
 from iosg_cli.types import Action, Observation, Primitive
 
 DEFAULT_BUNDLE = "zoo:coordination-default"
@@ -50,21 +51,25 @@ def similarity_input(obs: Observation) -> np.ndarray:
 
 
 def best_index(q: np.ndarray, valid: np.ndarray | None = None) -> tuple[int, int, int]:
-    """(r, i, j) of the largest finite value of a (K, H, W) map (optionally only where ``valid``)."""
+    """(r, i, j) of the largest finite value of a (K, H, W) map, only where ``valid`` ((H, W) or (K, H, W))
+    if that leaves any pixel."""
     values = np.where(np.isfinite(q), q, -np.inf)
     if valid is not None and valid.any():
-        values = np.where(valid[None], values, -np.inf)
+        values = np.where(valid if valid.ndim == 3 else valid[None], values, -np.inf)
     flat = int(np.argmax(values))
     r, i, j = np.unravel_index(flat, q.shape)
     return int(r), int(i), int(j)
 
 
 def decide(dqn, obs: Observation, c_g: int, coordinator=None, mask_threshold: float = 0.5,
-           device: str | None = None) -> Decision:
+           device: str | None = None, memory: FailureMemory | None = None,
+           grasp_on_target: bool = False) -> Decision:
     """Q-maps, q_b, the five features, m_t and (with a coordinator) p_c for one observation.
 
     The target mask for r_b and n_b is S thresholded at ``mask_threshold`` (the region of highest
     mean S), as in GTI; both coordinators see the same features and differ in m_t and the classifier.
+    With a ``memory``, the argmax of each head skips the motions that just failed on this scene; with
+    ``grasp_on_target``, q_b is the best grasp inside the estimated target mask (when S shows one).
     """
     from iosg_cli.models.coordinator.features import features_from_maps, grasp_crop
     from iosg_cli.models.dqn import build_state
@@ -74,7 +79,17 @@ def decide(dqn, obs: Observation, c_g: int, coordinator=None, mask_threshold: fl
     s = similarity_input(obs)
     q_push, q_grasp = dqn.q_maps(build_state(hms.color, depth, s), device=device)
     K = q_grasp.shape[0]
-    grasp, push = best_index(q_grasp, depth > 0.01), best_index(q_push)
+    grasp_ok, push_ok = depth > 0.01, None
+    if grasp_on_target:
+        from iosg_cli.models.coordinator.features import estimated_target_mask
+
+        on_target = grasp_ok & estimated_target_mask(s, mask_threshold)
+        grasp_ok = on_target if on_target.any() else grasp_ok
+    if memory is not None:
+        excluded = memory.allowed(Primitive.GRASP, q_grasp.shape)
+        grasp_ok = grasp_ok[None] & excluded if excluded is not None else grasp_ok
+        push_ok = memory.allowed(Primitive.PUSH, q_push.shape)
+    grasp, push = best_index(q_grasp, grasp_ok), best_index(q_push, push_ok)
     features, mask = features_from_maps(float(q_grasp[grasp]), float(q_push[push]), s, depth, c_g, mask_threshold)
     crop = grasp_crop(depth, grasp[1], grasp[2], grasp[0] * 2.0 * np.pi / K)
     p_c = float(coordinator.confidence(features, crop)) if coordinator is not None else None
@@ -150,7 +165,8 @@ class CoordinatorPolicy:
     privileged = False
 
     def __init__(self, name: str, coordinator_folder: str, mask_threshold: float = 0.5, model: str | None = None,
-                 tau: float | None = None, device: str | None = None):
+                 tau: float | None = None, device: str | None = None, avoid_failed: bool = True,
+                 grasp_on_target: bool = False):
         self.name = name
         self.dqn, self.coordinator = load_bundle(model, coordinator_folder, device)
         chosen = getattr(getattr(self.coordinator, "config", None), "tau", None)
@@ -160,20 +176,33 @@ class CoordinatorPolicy:
         self.c_g = 0
         self.last: Decision | None = None
         self.K = self.dqn.config.num_rotations
+        self.memory = FailureMemory() if avoid_failed else None
+        self.grasp_on_target = bool(grasp_on_target)
 
     def reset(self, context: TrialContext) -> None:
         self.c_g = 0
         self.last = None
+        if self.memory is not None:
+            self.memory.reset()
 
     def act(self, obs: Observation) -> Action:
-        d = decide(self.dqn, obs, self.c_g, self.coordinator, self.mask_threshold, device=self.device)
+        if self.memory is not None:
+            self.memory.observe(obs.heightmaps.depth)
+        d = decide(self.dqn, obs, self.c_g, self.coordinator, self.mask_threshold, device=self.device,
+                   memory=self.memory, grasp_on_target=self.grasp_on_target)
         self.last = d
         if d.p_c is not None and d.p_c >= self.tau:
-            return Action(Primitive.GRASP, *d.grasp, self.K)
-        return Action(Primitive.PUSH, *d.push, self.K)
+            action = Action(Primitive.GRASP, *d.grasp, self.K)
+        else:
+            action = Action(Primitive.PUSH, *d.push, self.K)
+        if self.memory is not None:
+            self.memory.acted(action, d.depth)
+        return action
 
     def feedback(self, result) -> None:
         self.c_g = failed_grasps(self.c_g, result)
+        if self.memory is not None:
+            self.memory.outcome(result.grasped is not None)
 
     def decision_info(self) -> dict:
         d = self.last
@@ -183,14 +212,18 @@ class CoordinatorPolicy:
                 "q_p": round(float(d.features[1]), 4)}
 
 
-def _make_iosg(model: str | None = None, tau: float | None = None, device: str | None = None, threshold: float = 0.5):
+def _make_iosg(model: str | None = None, tau: float | None = None, device: str | None = None, threshold: float = 0.5,
+               avoid_failed: bool = True, grasp_on_target: bool = False):
     """IOSG: f_a over the five features and m_t."""
-    return CoordinatorPolicy("iosg-coordinator", BUNDLE_FOLDERS["iosg"], float(threshold), model, tau, device)
+    return CoordinatorPolicy("iosg-coordinator", BUNDLE_FOLDERS["iosg"], float(threshold), model, tau, device,
+                             avoid_failed, grasp_on_target)
 
 
-def _make_gti(model: str | None = None, tau: float | None = None, device: str | None = None, threshold: float = 0.5):
+def _make_gti(model: str | None = None, tau: float | None = None, device: str | None = None, threshold: float = 0.5,
+              avoid_failed: bool = True, grasp_on_target: bool = False):
     """GTI: the five-feature classifier."""
-    return CoordinatorPolicy("gti-coordinator", BUNDLE_FOLDERS["gti"], float(threshold), model, tau, device)
+    return CoordinatorPolicy("gti-coordinator", BUNDLE_FOLDERS["gti"], float(threshold), model, tau, device,
+                             avoid_failed, grasp_on_target)
 
 
 for _name, _factory in (("iosg-coordinator", _make_iosg), ("gti-coordinator", _make_gti)):

@@ -354,9 +354,15 @@ class TabletopEnv:
         """Run a primitive at a world position without any bookkeeping (used by ``step`` and lookahead).
 
         Simulator-internal: the outcome names pybullet bodies (``held_body``); ``step`` returns plain data."""
+        top = self.clutter_top()
         if primitive == Primitive.PUSH:
-            return push(self.mover, position, theta, surface)
-        return grasp(self.mover, position, theta, surface, list(self.objects))
+            return push(self.mover, position, theta, surface, top)
+        return grasp(self.mover, position, theta, surface, list(self.objects), top)
+
+    def clutter_top(self) -> float | None:
+        """The highest point of any object (m; None without objects): the hand moves freely above it."""
+        tops = [self.p.getAABB(body)[1][2] for body in self.objects]
+        return float(max(tops)) if tops else None
 
     @contextmanager
     def lookahead(self):

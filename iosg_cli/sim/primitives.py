@@ -18,7 +18,9 @@ class PrimitiveConfig:
     min_push_height: float = 0.01   # fingertips never lower than this above the table
     grasp_depth: float = 0.03       # descend this far below the local surface
     min_grasp_height: float = 0.008
-    approach_height: float = 0.30   # free space above the clutter
+    approach_height: float = 0.30   # free space above the clutter (the most the hand ever rises)
+    clearance: float = 0.03         # the hand starts and ends this far above the tallest object
+    lift: float = 0.15              # a grasp lifts at least this far above where it closed
     descend_speed: float = 0.35
     lift_speed: float = 0.35
     close_time: float = 0.30        # seconds for the fingers to close
@@ -97,37 +99,53 @@ class Mover:
         self.teleport(HOME, 0.0, self.g.cfg.max_opening)
 
 
-def push(mover: Mover, position, theta: float, surface_height: float) -> PrimitiveOutcome:
-    """Closed fingers placed just above the local surface, moved 0.10 m along theta."""
+def free_height(cfg: PrimitiveConfig, top: float | None) -> float:
+    """Where the hand moves freely: ``clearance`` above the tallest object (``top``), at most the approach height."""
+    if top is None or not np.isfinite(top):
+        return cfg.approach_height
+    return float(min(cfg.approach_height, max(top, 0.0) + cfg.clearance))
+
+
+def push(mover: Mover, position, theta: float, surface_height: float, top: float | None = None) -> PrimitiveOutcome:
+    """Closed fingers placed just above the local surface, moved 0.10 m along theta.
+
+    The hand comes down from, and goes back up to, :func:`free_height` above the clutter (``top``: the
+    highest point of any object; None means the full approach height)."""
     cfg = mover.cfg
+    over = free_height(cfg, top)
     direction = np.array([math.cos(theta), math.sin(theta), 0.0])
     z = max(surface_height + cfg.push_clearance, cfg.min_push_height)
     start = np.array([position[0], position[1], z])
     end = start + direction * cfg.push_length
     steps0 = mover.steps
     # the hand's broad side (its y axis) faces the push direction
-    mover.teleport([start[0], start[1], cfg.approach_height], theta + math.pi / 2, 0.0)
+    mover.teleport([start[0], start[1], max(over, z)], theta + math.pi / 2, 0.0)
     blocked = mover.move(start, cfg.descend_speed, stop_when_blocked=True)
     actual_start = mover.pos.copy()
     mover.move(np.array([end[0], end[1], mover.pos[2]]), cfg.push_speed)
-    mover.move(np.array([mover.pos[0], mover.pos[1], cfg.approach_height]), cfg.lift_speed)
+    mover.move(np.array([mover.pos[0], mover.pos[1], max(over, mover.pos[2])]), cfg.lift_speed)
     mover.go_home()
     return PrimitiveOutcome("push", actual_start, end, None, blocked, mover.steps - steps0,
                             {"planned_height": z})
 
 
-def grasp(mover: Mover, position, theta: float, surface_height: float, bodies: list[int]) -> PrimitiveOutcome:
-    """Top-down grasp, jaw closing along theta: open, descend, close, lift; report the held body."""
+def grasp(mover: Mover, position, theta: float, surface_height: float, bodies: list[int],
+          top: float | None = None) -> PrimitiveOutcome:
+    """Top-down grasp, jaw closing along theta: open, descend, close, lift; report the held body.
+
+    The hand comes down from :func:`free_height` and lifts to it, and at least ``lift`` above where it closed."""
     cfg = mover.cfg
+    over = free_height(cfg, top)
     g = mover.g
     z = max(surface_height - cfg.grasp_depth, cfg.min_grasp_height)
     start = np.array([position[0], position[1], z])
     steps0 = mover.steps
-    mover.teleport([start[0], start[1], cfg.approach_height], theta, g.cfg.max_opening)
+    mover.teleport([start[0], start[1], max(over, z)], theta, g.cfg.max_opening)
     blocked = mover.move(start, cfg.descend_speed, stop_when_blocked=True)
     reached = mover.pos.copy()
     mover.set_opening(0.0, cfg.close_time)
-    mover.move(np.array([reached[0], reached[1], cfg.approach_height]), cfg.lift_speed)
+    lift_to = min(cfg.approach_height, max(over, reached[2] + cfg.lift))
+    mover.move(np.array([reached[0], reached[1], lift_to]), cfg.lift_speed)
     mover.step(10)
     held = held_body(mover.p, g, bodies, cfg.held_height)
     return PrimitiveOutcome("grasp", reached, mover.pos.copy(), held, blocked, mover.steps - steps0,

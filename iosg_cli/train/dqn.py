@@ -155,7 +155,7 @@ class DQNTrainer:
         self.target.load_state_dict(self.model.state_dict())
         self.update_cfg = DQNUpdateConfig(gamma=config.gamma, lr=config.lr, batch_size=config.batch_size,
                                           target_sync=config.target_sync, grasp_symmetry=config.grasp_symmetry,
-                                          double_dqn=config.double_dqn)
+                                          double_dqn=config.double_dqn, stored_future=config.stored_future)
         self.optimizer = make_optimizer(self.model, self.update_cfg)
         self.replay = PrioritizedReplay(config.replay_capacity, alpha=config.replay_alpha)
         self.coordinators: dict = {}
@@ -171,6 +171,7 @@ class DQNTrainer:
         self.recorder = None
         self.normalised = False
         self._iteration_started = time.perf_counter()
+        self._future_cache = None                   # (observation, value): oracle tries share their state's value
         self.wall_before = 0.0                      # wall seconds of earlier sessions of this run
         self._wall_start = time.perf_counter()
 
@@ -318,9 +319,23 @@ class DQNTrainer:
         def state(o):
             return compact_state(o.heightmaps.color, o.heightmaps.depth, similarity_input(o))
 
-        return {"state": state(obs), "next_state": state(nxt),
-                "action": np.array([int(action.primitive == Primitive.GRASP), action.r, action.i, action.j], np.int64),
-                "reward": float(reward), "done": bool(done)}
+        tr = {"state": state(obs), "next_state": state(nxt),
+              "action": np.array([int(action.primitive == Primitive.GRASP), action.r, action.i, action.j], np.int64),
+              "reward": float(reward), "done": bool(done)}
+        if self.update_cfg.stored_future:
+            tr["future"] = 0.0 if done else self._future(nxt, tr["next_state"])
+        return tr
+
+    def _future(self, nxt, compact: dict) -> float:
+        """The next state's value for ``stored_future`` (one target-network pass, cached per observation)."""
+        from iosg_cli.train.dqn_update import future_value
+
+        cached = self._future_cache
+        if cached is not None and cached[0] is nxt:
+            return cached[1]
+        value = future_value(self.target, compact, self.model if self.update_cfg.double_dqn else None)
+        self._future_cache = (nxt, value)
+        return value
 
     # ------------------------------------------------------------ the loop
     def run(self, max_iterations: int | None = None) -> dict:

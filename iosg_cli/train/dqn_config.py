@@ -55,6 +55,7 @@ class DQNTrainConfig:
     replay_alpha: float = 0.6
     grasp_symmetry: bool = False    # also fit each grasp at rotation r + K/2 (VPG's symmetric grasps)
     double_dqn: bool = False        # future value: the target network at the online network's best action
+    stored_future: bool = False     # future value computed once per transition when recorded (VPG), not per update
     episode_motions: int = 10       # a training episode ends after this many motions (or the target grasped)
     checkpoint_every: int = 250     # a checkpoint at the first episode end after this many iterations
     keep_checkpoints: int = 2

@@ -36,6 +36,8 @@ class DQNUpdateConfig:
     per_beta: float = 0.4          # importance-sampling exponent for the prioritised replay's weights
     grasp_symmetry: bool = False   # also fit each grasp at rotation r + K/2: the same grasp for parallel jaws
     double_dqn: bool = False       # the online network picks the next action, the target network values it
+    stored_future: bool = False    # use each transition's ``future`` (its next state's value, computed once when
+                                   # it was recorded, as VPG does) instead of a target-network pass per update
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -71,7 +73,11 @@ def collate(transitions: list[dict], device=None) -> dict:
     def stack(key):
         return torch.stack([_state_tensor(t[key]) for t in transitions]).to(device)
 
-    return {"state": stack("state"), "next_state": stack("next_state"),
+    batch = {}
+    if all("future" in t for t in transitions):
+        batch["future"] = torch.as_tensor([float(t["future"]) for t in transitions], dtype=torch.float32,
+                                          device=device)
+    return {**batch, "state": stack("state"), "next_state": stack("next_state"),
             "action": torch.as_tensor(np.stack([np.asarray(t["action"], np.int64) for t in transitions]),
                                       device=device),
             "reward": torch.as_tensor([float(t["reward"]) for t in transitions], dtype=torch.float32, device=device),
@@ -111,6 +117,15 @@ def td_targets(target_model: DQNModel, rewards: torch.Tensor, next_states: torch
     return rewards + gamma * future
 
 
+@torch.no_grad()
+def future_value(target_model: DQNModel, next_state, online_model: DQNModel | None = None) -> float:
+    """max_a' Q_target(s', a') of one next state (a (5, H, W) array or compact dict): what ``stored_future`` keeps."""
+    nxt = _state_tensor(next_state)[None].to(target_model.device)
+    zero = torch.zeros(1, device=nxt.device)
+    return float(td_targets(target_model, zero, nxt, torch.zeros(1, dtype=torch.bool, device=nxt.device), 1.0,
+                            online_model=online_model)[0])
+
+
 def executed_q(model: DQNModel, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
     """Q of each executed action (primitive, r, i, j): (B,), with gradients (one rotation per state)."""
     actions = actions.long()
@@ -138,9 +153,15 @@ def td_step(model: DQNModel, target_model: DQNModel, optimizer: torch.optim.Opti
     i, j = actions[:, 2], actions[:, 3]
     if bool((i < 0).any() or (i >= h).any() or (j < 0).any() or (j >= w).any()):
         raise ValueError(f"action pixels must lie inside the {h}x{w} heightmap")
-    y = td_targets(target_model, torch.as_tensor(batch["reward"], dtype=torch.float32).to(device),
-                   batch["next_state"].to(device), torch.as_tensor(batch["done"]).to(device), cfg.gamma,
-                   online_model=model if cfg.double_dqn else None)
+    rewards = torch.as_tensor(batch["reward"], dtype=torch.float32).to(device)
+    dones = torch.as_tensor(batch["done"]).to(device)
+    if cfg.stored_future:
+        if "future" not in batch:
+            raise ValueError("stored_future is set but the batch has no 'future' values")
+        y = rewards + cfg.gamma * torch.where(dones, 0.0, torch.as_tensor(batch["future"]).to(device).float())
+    else:
+        y = td_targets(target_model, rewards, batch["next_state"].to(device), dones, cfg.gamma,
+                       online_model=model if cfg.double_dqn else None)
     model.train()
     wt = torch.ones_like(y) if weights is None else torch.as_tensor(np.asarray(weights), dtype=torch.float32,
                                                                     device=device)

@@ -118,3 +118,27 @@ def test_learned_policy_options_are_checked(tmp_path):
                "--out", str(tmp_path / "r.json"))
     assert res.returncode == 2 and "no dqn/ checkpoint" in res.stderr and "Traceback" not in res.stderr
     assert not (tmp_path / "r.json").exists()
+
+
+@pytest.mark.parametrize("avoid", [True, False])
+def test_a_push_that_changed_nothing_is_not_repeated_on_the_same_scene(avoid):
+    from iosg_cli.env import MotionOutcome, StepResult
+    from iosg_cli.policy import TrialContext, make_policy
+    from iosg_cli.scene.loader import load_scene
+    from iosg_cli.scene.shipped import shipped_root
+
+    policy = make_policy("iosg-coordinator", tau=2.0, avoid_failed=avoid)     # p_c <= 1 < tau: always pushes
+    with TabletopEnv() as env:
+        obs = env.reset(load_scene(shipped_root() / "coordination" / "coordination-01.yaml"), np.random.default_rng(0))
+    policy.reset(TrialContext("coordination-01", "coordination", 5, np.random.default_rng(0)))
+    first = policy.act(obs)
+    assert first.primitive == Primitive.PUSH
+    nothing = MotionOutcome("push", np.zeros(3), np.zeros(3))
+    policy.feedback(StepResult(first, nothing))
+    second = policy.act(obs)                     # the same heightmaps again: the push moved nothing
+    same_place = (second.r, second.i, second.j) == (first.r, first.i, first.j)
+    if avoid:
+        near = math.hypot(second.i - first.i, second.j - first.j) <= policy.memory.config.radius
+        assert not (near and abs(second.r - first.r) % K in (0, 1, K - 1))
+    else:
+        assert same_place                        # a greedy policy repeats itself on an unchanged scene

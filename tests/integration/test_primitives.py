@@ -91,3 +91,28 @@ def test_heightmap_of_a_known_box_in_the_simulator():
     visible = gt.seg_heightmap == gt.target_id
     assert abs(int(visible.sum()) - 600) <= 60
     assert gt.target_footprint[visible].mean() > 0.95
+
+
+def test_the_hand_comes_down_from_just_above_the_clutter_and_lifts_a_grasp_clear():
+    from iosg_cli.sim.primitives import free_height
+
+    with TabletopEnv() as env:
+        env.load(one_block("cube"), np.random.default_rng(0))
+        cfg = env.config.primitives
+        top = env.clutter_top()
+        assert top == pytest.approx(DEFAULT_SIZES["cube"][2], abs=0.01)       # the cube's top face
+        assert free_height(cfg, top) == pytest.approx(top + cfg.clearance)
+        assert free_height(cfg, None) == free_height(cfg, 5.0) == cfg.approach_height
+        obs = env.observe()
+        pos = env.pose(env.target.body)[0]
+        i, j = world_to_pixel(pos[0], pos[1], env.workspace)
+        low = env.step(make_action("grasp", 0, i, j), obs.heightmaps.depth)
+        assert low.grasped_target                                               # lifted above held_height
+        # coming down from the full approach height takes more steps for the same grasp
+        env.load(one_block("cube"), np.random.default_rng(0))
+        p = np.array(env.pose(env.target.body)[0])
+        from iosg_cli.sim.primitives import grasp
+
+        high = grasp(env.mover, p, 0.0, float(p[2]) * 2, list(env.objects), top=None)
+        assert high.held_body == env.target.body
+        assert low.outcome.sim_steps < high.sim_steps

@@ -20,6 +20,7 @@ checkpoint_every: 4
 replay_capacity: 40
 batch_size: 2
 target_sync: 5
+stored_future: true
 dqn: {width: 4, num_rotations: 8, rotate_stride: 4}
 coordinator: {min_samples: 2, batch_size: 4, update_every: 2, steps_per_update: 1}
 stages:

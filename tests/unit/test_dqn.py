@@ -353,3 +353,26 @@ def test_loading_a_dqn_makes_cpu_math_flush_denormals():
             "print(before > 0, after == 0)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["True", "True"]
+
+
+def test_stored_future_values_replace_the_target_pass_and_match_it_when_fresh():
+    from iosg_cli.train.dqn_update import future_value
+
+    target = make_target(small_model(32))
+    batch = _batch(32, [False, False, True, False])
+    fresh = td_targets(target, batch["reward"], batch["next_state"], batch["done"], 0.5)
+    futures = [future_value(target, batch["next_state"][b].numpy()) for b in range(4)]
+    transitions = [{"state": batch["state"][b].numpy(), "next_state": batch["next_state"][b].numpy(),
+                    "action": batch["action"][b].numpy(), "reward": float(batch["reward"][b]),
+                    "done": bool(batch["done"][b]), "future": futures[b]} for b in range(4)]
+    model = small_model(32)
+    cfg = DQNUpdateConfig(stored_future=True)
+    out = td_step(model, target, make_optimizer(model, cfg), transitions, cfg)
+    assert np.allclose(out["target"], fresh.numpy(), atol=1e-5)       # same targets while the values are fresh
+    stale = [dict(t, future=10.0) for t in transitions]                 # the stored values are what is used
+    out = td_step(model, target, make_optimizer(model, cfg), stale, cfg)
+    expected = [float(batch["reward"][b]) + (0.0 if bool(batch["done"][b]) else 5.0) for b in range(4)]
+    assert np.allclose(out["target"], expected, atol=1e-5)
+    with pytest.raises(ValueError, match="future"):
+        td_step(model, target, make_optimizer(model, cfg), [{k: v for k, v in t.items() if k != "future"}
+                                                            for t in transitions], cfg)
