@@ -6,6 +6,7 @@ gamma: 0.5                   # VPG / GTI discount
 lr: 0.0005                   # Adam
 batch_size: 4                # transitions per TD update (prioritised replay)
 target_sync: 50              # iterations between target-network copies
+stored_future: true          # next-state value computed once per transition (VPG), not in every update
 replay_capacity: 1500
 replay_alpha: 0.6
 episode_motions: 10          # a training episode: at most 10 motions, or until the target is grasped
