@@ -107,6 +107,9 @@ def eval_command(
     elif tau is not None:
         raise IosgError(f"policy {policy!r} has no grasp threshold", source="--tau",
                         fix="use --tau with iosg-coordinator or gti-coordinator")
+    elif not avoid_failed:
+        raise IosgError(f"policy {policy!r} keeps no memory of failed motions", source="--repeat-failed",
+                        fix="use --repeat-failed with iosg-coordinator or gti-coordinator")
     config = EvalConfig(policy=policy, trials=trials, seed=seed, workers=workers,
                         record_dir=str(record) if record else None, max_motions=max_motions,
                         similarity=similarity, segmenter=segmenter, model=similarity_model, policy_options=options)

@@ -62,14 +62,13 @@ def best_index(q: np.ndarray, valid: np.ndarray | None = None) -> tuple[int, int
 
 
 def decide(dqn, obs: Observation, c_g: int, coordinator=None, mask_threshold: float = 0.5,
-           device: str | None = None, memory: FailureMemory | None = None,
-           grasp_on_target: bool = False) -> Decision:
+           device: str | None = None, memory: FailureMemory | None = None) -> Decision:
     """Q-maps, q_b, the five features, m_t and (with a coordinator) p_c for one observation.
 
     The target mask for r_b and n_b is S thresholded at ``mask_threshold`` (the region of highest
     mean S), as in GTI; both coordinators see the same features and differ in m_t and the classifier.
-    With a ``memory``, the argmax of each head skips the motions that just failed on this scene; with
-    ``grasp_on_target``, q_b is the best grasp inside the estimated target mask (when S shows one).
+    With a ``memory``, the argmax of each head skips the motions that just failed on this scene (a
+    grasp falls back to any occupied pixel, then to any pixel, only when nothing else is left).
     """
     from iosg_cli.models.coordinator.features import features_from_maps, grasp_crop
     from iosg_cli.models.dqn import build_state
@@ -80,14 +79,10 @@ def decide(dqn, obs: Observation, c_g: int, coordinator=None, mask_threshold: fl
     q_push, q_grasp = dqn.q_maps(build_state(hms.color, depth, s), device=device)
     K = q_grasp.shape[0]
     grasp_ok, push_ok = depth > 0.01, None
-    if grasp_on_target:
-        from iosg_cli.models.coordinator.features import estimated_target_mask
-
-        on_target = grasp_ok & estimated_target_mask(s, mask_threshold)
-        grasp_ok = on_target if on_target.any() else grasp_ok
     if memory is not None:
-        excluded = memory.allowed(Primitive.GRASP, q_grasp.shape)
-        grasp_ok = grasp_ok[None] & excluded if excluded is not None else grasp_ok
+        allowed = memory.allowed(Primitive.GRASP, q_grasp.shape)
+        if allowed is not None and (grasp_ok[None] & allowed).any():
+            grasp_ok = grasp_ok[None] & allowed
         push_ok = memory.allowed(Primitive.PUSH, q_push.shape)
     grasp, push = best_index(q_grasp, grasp_ok), best_index(q_push, push_ok)
     features, mask = features_from_maps(float(q_grasp[grasp]), float(q_push[push]), s, depth, c_g, mask_threshold)
@@ -165,8 +160,7 @@ class CoordinatorPolicy:
     privileged = False
 
     def __init__(self, name: str, coordinator_folder: str, mask_threshold: float = 0.5, model: str | None = None,
-                 tau: float | None = None, device: str | None = None, avoid_failed: bool = True,
-                 grasp_on_target: bool = False):
+                 tau: float | None = None, device: str | None = None, avoid_failed: bool = True):
         self.name = name
         self.dqn, self.coordinator = load_bundle(model, coordinator_folder, device)
         chosen = getattr(getattr(self.coordinator, "config", None), "tau", None)
@@ -177,7 +171,6 @@ class CoordinatorPolicy:
         self.last: Decision | None = None
         self.K = self.dqn.config.num_rotations
         self.memory = FailureMemory() if avoid_failed else None
-        self.grasp_on_target = bool(grasp_on_target)
 
     def reset(self, context: TrialContext) -> None:
         self.c_g = 0
@@ -189,7 +182,7 @@ class CoordinatorPolicy:
         if self.memory is not None:
             self.memory.observe(obs.heightmaps.depth)
         d = decide(self.dqn, obs, self.c_g, self.coordinator, self.mask_threshold, device=self.device,
-                   memory=self.memory, grasp_on_target=self.grasp_on_target)
+                   memory=self.memory)
         self.last = d
         if d.p_c is not None and d.p_c >= self.tau:
             action = Action(Primitive.GRASP, *d.grasp, self.K)
@@ -213,17 +206,17 @@ class CoordinatorPolicy:
 
 
 def _make_iosg(model: str | None = None, tau: float | None = None, device: str | None = None, threshold: float = 0.5,
-               avoid_failed: bool = True, grasp_on_target: bool = False):
+               avoid_failed: bool = True):
     """IOSG: f_a over the five features and m_t."""
     return CoordinatorPolicy("iosg-coordinator", BUNDLE_FOLDERS["iosg"], float(threshold), model, tau, device,
-                             avoid_failed, grasp_on_target)
+                             avoid_failed)
 
 
 def _make_gti(model: str | None = None, tau: float | None = None, device: str | None = None, threshold: float = 0.5,
-              avoid_failed: bool = True, grasp_on_target: bool = False):
+              avoid_failed: bool = True):
     """GTI: the five-feature classifier."""
     return CoordinatorPolicy("gti-coordinator", BUNDLE_FOLDERS["gti"], float(threshold), model, tau, device,
-                             avoid_failed, grasp_on_target)
+                             avoid_failed)
 
 
 for _name, _factory in (("iosg-coordinator", _make_iosg), ("gti-coordinator", _make_gti)):

@@ -28,18 +28,22 @@ class FailureMemoryConfig:
     changed_pixels: int = 150        # the scene changed if more pixels than this changed
 
 
+def _nothing_failed() -> dict:
+    return {Primitive.PUSH: [], Primitive.GRASP: []}
+
+
 @dataclass
 class FailureMemory:
     """Failed motions since the scene last changed, as exclusion masks over (K, H, W) Q-maps."""
 
     config: FailureMemoryConfig = field(default_factory=FailureMemoryConfig)
-    failed: dict = field(default_factory=lambda: {Primitive.PUSH: [], Primitive.GRASP: []})
+    failed: dict = field(default_factory=lambda: _nothing_failed())
     _depth: np.ndarray | None = None
     _action: Action | None = None
     _held: bool = False
 
     def reset(self) -> None:
-        self.failed = {Primitive.PUSH: [], Primitive.GRASP: []}
+        self.failed = _nothing_failed()
         self._depth, self._action, self._held = None, None, False
 
     def changed(self, before: np.ndarray, after: np.ndarray) -> bool:
@@ -62,7 +66,7 @@ class FailureMemory:
         if action is None or before is None:
             return
         if self.changed(before, depth):
-            self.failed = {Primitive.PUSH: [], Primitive.GRASP: []}
+            self.failed = _nothing_failed()
             return
         if action.primitive == Primitive.GRASP and self._held:
             return

@@ -126,7 +126,7 @@ def push(mover: Mover, position, theta: float, surface_height: float, top: float
     mover.move(np.array([mover.pos[0], mover.pos[1], max(over, mover.pos[2])]), cfg.lift_speed)
     mover.go_home()
     return PrimitiveOutcome("push", actual_start, end, None, blocked, mover.steps - steps0,
-                            {"planned_height": z})
+                            {"planned_height": z, "free_height": over})
 
 
 def grasp(mover: Mover, position, theta: float, surface_height: float, bodies: list[int],
@@ -149,7 +149,7 @@ def grasp(mover: Mover, position, theta: float, surface_height: float, bodies: l
     mover.step(10)
     held = held_body(mover.p, g, bodies, cfg.held_height)
     return PrimitiveOutcome("grasp", reached, mover.pos.copy(), held, blocked, mover.steps - steps0,
-                            {"planned_height": z, "opening_after_close": g.opening()})
+                            {"planned_height": z, "free_height": over, "opening_after_close": g.opening()})
 
 
 def held_body(client, gripper: Gripper, bodies: list[int], min_height: float) -> int | None:

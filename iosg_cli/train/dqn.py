@@ -327,7 +327,9 @@ class DQNTrainer:
         return tr
 
     def _future(self, nxt, compact: dict) -> float:
-        """The next state's value for ``stored_future`` (one target-network pass, cached per observation)."""
+        """The next state's value for ``stored_future``: one target-network pass per observation, the first time
+        it is a next state (the oracle's tries on that state at the next step, whose next state is the state
+        itself, reuse that value, as every stored value is kept from when it was computed)."""
         from iosg_cli.train.dqn_update import future_value
 
         cached = self._future_cache

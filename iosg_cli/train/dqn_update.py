@@ -68,8 +68,9 @@ def _state_tensor(state) -> torch.Tensor:
     return torch.as_tensor(np.asarray(state, np.float32))
 
 
-def collate(transitions: list[dict], device=None) -> dict:
-    """A batch of tensors from replay transitions (states as (5, H, W) arrays or :func:`compact_state` dicts)."""
+def collate(transitions: list[dict], device=None, next_states: bool = True) -> dict:
+    """A batch of tensors from replay transitions (states as (5, H, W) arrays or :func:`compact_state` dicts);
+    ``next_states=False`` leaves them out (targets from stored future values need none)."""
     def stack(key):
         return torch.stack([_state_tensor(t[key]) for t in transitions]).to(device)
 
@@ -77,7 +78,9 @@ def collate(transitions: list[dict], device=None) -> dict:
     if all("future" in t for t in transitions):
         batch["future"] = torch.as_tensor([float(t["future"]) for t in transitions], dtype=torch.float32,
                                           device=device)
-    return {**batch, "state": stack("state"), "next_state": stack("next_state"),
+    if next_states:
+        batch["next_state"] = stack("next_state")
+    return {**batch, "state": stack("state"),
             "action": torch.as_tensor(np.stack([np.asarray(t["action"], np.int64) for t in transitions]),
                                       device=device),
             "reward": torch.as_tensor([float(t["reward"]) for t in transitions], dtype=torch.float32, device=device),
@@ -146,7 +149,7 @@ def td_step(model: DQNModel, target_model: DQNModel, optimizer: torch.optim.Opti
     """
     device = model.device
     if isinstance(batch, (list, tuple)):
-        batch = collate(list(batch), device)
+        batch = collate(list(batch), device, next_states=not cfg.stored_future)
     states = batch["state"].to(device)
     actions = torch.as_tensor(batch["action"]).to(device)
     h, w = states.shape[-2:]

@@ -104,6 +104,7 @@ def test_eval_runs_the_shipped_coordinators_on_one_scene(tmp_path):
         report = json.loads(out.read_text())
         steps = report["trial_results"][0]["steps"]
         assert report["policy"] == policy and 1 <= len(steps) <= 5 and report["trial_results"][0]["valid"]
+        assert report["policy_options"]["avoid_failed"] is True and report["similarity"] == "tsn"
         assert all(0.0 <= s["decision"]["p_c"] <= 1.0 for s in steps)
         assert all(s["action"]["num_rotations"] == 16 for s in steps)
 
@@ -114,6 +115,8 @@ def test_learned_policy_options_are_checked(tmp_path):
     assert res.returncode == 2 and "takes no --model" in res.stderr
     res = iosg("eval", "coordination-01", "--policy", "random", "--tau", "0.5", "--out", str(tmp_path / "r.json"))
     assert res.returncode == 2 and "--tau" in res.stderr
+    res = iosg("eval", "coordination-01", "--policy", "heuristic", "--repeat-failed", "--out", str(tmp_path / "r.json"))
+    assert res.returncode == 2 and "--repeat-failed" in res.stderr
     res = iosg("eval", "coordination-01", "--policy", "iosg-coordinator", "--model", str(tmp_path),
                "--out", str(tmp_path / "r.json"))
     assert res.returncode == 2 and "no dqn/ checkpoint" in res.stderr and "Traceback" not in res.stderr
@@ -140,5 +143,7 @@ def test_a_push_that_changed_nothing_is_not_repeated_on_the_same_scene(avoid):
     if avoid:
         near = math.hypot(second.i - first.i, second.j - first.j) <= policy.memory.config.radius
         assert not (near and abs(second.r - first.r) % K in (0, 1, K - 1))
+        policy.reset(TrialContext("coordination-01", "coordination", 5, np.random.default_rng(0)))
+        assert policy.act(obs) == first          # a new trial starts with nothing remembered
     else:
         assert same_place                        # a greedy policy repeats itself on an unchanged scene

@@ -108,6 +108,8 @@ def test_the_hand_comes_down_from_just_above_the_clutter_and_lifts_a_grasp_clear
         i, j = world_to_pixel(pos[0], pos[1], env.workspace)
         low = env.step(make_action("grasp", 0, i, j), obs.heightmaps.depth)
         assert low.grasped_target                                               # lifted above held_height
+        assert low.outcome.details["free_height"] == pytest.approx(top + cfg.clearance)
+        assert low.outcome.end[2] >= low.outcome.start[2] + cfg.lift - 0.005      # lifted clear of where it closed
         # coming down from the full approach height takes more steps for the same grasp
         env.load(one_block("cube"), np.random.default_rng(0))
         p = np.array(env.pose(env.target.body)[0])

@@ -66,6 +66,10 @@ def test_a_run_goes_through_the_stages_and_writes_its_folder(tiny):
                  "gti-coordinator/model.safetensors", "replay.npz", "optimizer.safetensors", "trainer_state.json"):
         assert (last / name).is_file(), name
     assert (run / "curves.png").stat().st_size > 1000 and list((run / "coordinator").glob("part-*.npz"))
+    replay = np.load(last / "replay.npz")
+    future, done = replay["field.future"], replay["field.done"]      # stored_future: values kept per transition
+    assert len(future) == len(done) > 0 and np.isfinite(future).all()
+    assert (future[done] == 0).all() and (future[~done] != 0).all()
     from iosg_cli.policy.coordinator import load_bundle
 
     dqn, coord = load_bundle(run)

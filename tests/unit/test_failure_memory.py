@@ -51,9 +51,10 @@ def test_a_small_change_below_the_threshold_counts_as_no_change():
     nudged = depth.copy()
     nudged[10:20, 30] = 0.05                 # 10 pixels: sensor noise or a nudge
     assert not memory.changed(depth, nudged)
-    nan = depth.copy()
-    nan[0:5, 0:5] = np.nan                   # missing depth is not a change by itself
-    assert not memory.changed(depth, nan)
+    holes = depth.copy()
+    holes[12:16, 12:16] = np.nan             # 16 pixels of missing depth on the block: not a scene change
+    assert not memory.changed(depth, holes)
+    assert memory.changed(depth, np.where(np.isnan(depth) | (depth > 0), np.nan, depth))   # the block vanished
 
 
 def test_a_failed_grasp_is_excluded_at_both_jaw_orientations_and_a_held_one_is_not():
