@@ -5,7 +5,9 @@
 The primitives and observations are timed on the shipped coordination scenes
 (the target among its neighbours), with the actions the heuristic would try
 first: its best grasp of the target and its best push. Numbers are recorded
-(JSON + README), not asserted.
+(JSON + README), not asserted. The same motions are also timed with the hand
+always coming down from and lifting to the full approach height (0.30 m), for
+comparison on the same machine.
 """
 
 from __future__ import annotations
@@ -25,7 +27,8 @@ from iosg_cli.fileio import atomic_write_json
 from iosg_cli.policy import TrialContext, make_policy
 from iosg_cli.scene.loader import load_scene
 from iosg_cli.scene.shipped import resolve_shipped
-from iosg_cli.sim.env import TabletopEnv
+from iosg_cli.sim.env import SimConfig, TabletopEnv
+from iosg_cli.sim.primitives import PrimitiveConfig
 
 
 def _loaded(env: TabletopEnv, scene, rng):
@@ -39,14 +42,14 @@ def _loaded(env: TabletopEnv, scene, rng):
     return obs, seconds, policy
 
 
-def primitive_times(repeats: int) -> dict:
+def primitive_times(repeats: int, config: SimConfig | None = None) -> dict:
     """PUSH, GRASP and observation times in clutter: the shipped coordination scenes, in turn."""
     push_t, grasp_t, obs_t, objects = [], [], [], []
     rng = np.random.default_rng(0)
     files = resolve_shipped("coordination")
     for k in range(repeats):
         scene = load_scene(files[k % len(files)])
-        with TabletopEnv() as env:
+        with TabletopEnv(config) as env:
             obs, seconds, policy = _loaded(env, scene, rng)
             obs_t.append(seconds)
             objects.append(len(env.objects))
@@ -54,7 +57,7 @@ def primitive_times(repeats: int) -> dict:
             t0 = time.perf_counter()
             env.step(action, obs.heightmaps.depth)
             grasp_t.append(time.perf_counter() - t0)
-        with TabletopEnv() as env:
+        with TabletopEnv(config) as env:
             obs, seconds, policy = _loaded(env, scene, rng)
             obs_t.append(seconds)
             action = policy.push_candidates(obs)[0].action
@@ -93,6 +96,9 @@ def main() -> None:
                           "load_average_at_start": [round(x, 2) for x in os.getloadavg()]}}   # other work on the machine
     # one core for the primitive timings
     report["primitives"] = primitive_times(args.repeats)
+    # the same motions with the hand always coming down from, and lifting to, the full approach height (0.30 m)
+    full = SimConfig(primitives=PrimitiveConfig(clearance=1.0, lift=1.0))
+    report["primitives_full_approach"] = primitive_times(args.repeats, full)
     report["eval"] = [eval_rate(w, args.trials, p) for p in ("random", "heuristic") for w in (1, 2)]
     atomic_write_json(args.out, report)
     print(report)

@@ -43,6 +43,10 @@ def table() -> str:
                     f"| {m} |")
         rows.append(f"| observation{where} (render 480x360 + heightmaps + ground truth) | "
                     f"{p['observation_ms']:.0f} ms mean, {p['observation_ms_max']:.0f} ms max | <= 100 ms | {m} |")
+        full = sim.get("primitives_full_approach")
+        if full:
+            rows.append(f"| PUSH / GRASP{where}, hand always from the full 0.30 m approach height (same run) | "
+                        f"{full['push_s']:.3f} s / {full['grasp_s']:.3f} s mean | - | {m} |")
         for e in sim["eval"]:
             rows.append(f"| `iosg eval coordination --policy {e['policy']}` with {e['workers']} worker(s) | "
                         f"{e['trials_per_minute']:.1f} trials / min ({e['trials']} trials) | - | {m} |")
