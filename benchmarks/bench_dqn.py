@@ -90,6 +90,9 @@ def main():
     collate_t = _time(lambda: collate(transitions), 2, args.td_repeats)
     batch = collate(transitions)
     step = _time(lambda: td_step(model, target, optimizer, batch, cfg), 3, args.td_repeats)
+    stored_cfg = DQNUpdateConfig(batch_size=args.batch, stored_future=True)      # VPG-style stored next-state values
+    stored = [dict(t, future=0.3) for t in transitions]
+    stored_step = _time(lambda: td_step(model, target, optimizer, stored, stored_cfg), 3, args.td_repeats)
     report = {
         "machine": {"cpus": os.cpu_count(), "threads": args.threads, "python": platform.python_version(),
                     "torch": torch.__version__, "platform": platform.platform(),
@@ -97,11 +100,12 @@ def main():
                     "load_average_after": [round(v, 2) for v in os.getloadavg()]},
         "heightmap": args.size, "rotations": k, "parameters": model.num_parameters(),
         "decision": decision, "td_step": {**step, "batch": args.batch, "done_in_batch": 0},
+        "td_step_stored_future": {**stored_step, "batch": args.batch, "includes_collate": True},
         "collate": {**collate_t, "batch": args.batch},
         "model": model.config.to_dict(),
     }
     atomic_write_json(args.out, report)
-    print(json.dumps({k: report[k] for k in ("parameters", "decision", "td_step", "collate")}, indent=1))
+    print(json.dumps({k: report[k] for k in ("parameters", "decision", "td_step", "td_step_stored_future", "collate")}, indent=1))
 
 
 if __name__ == "__main__":

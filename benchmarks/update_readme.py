@@ -92,6 +92,11 @@ def table() -> str:
                     f"{d['ms_p90']:.1f} ms p90 | <= 40 ms | {th} CPU threads |")
         rows.append(f"| DQN TD step, batch {t['batch']} (target forward over all rotations, backward, Adam) | "
                     f"{t['ms_median']:.0f} ms median, {t['ms_p90']:.0f} ms p90 | - | {th} CPU threads |")
+        st = dqn.get("td_step_stored_future")
+        if st:
+            rows.append(f"| DQN TD step, batch {st['batch']}, `stored_future` (collate from replay parts, executed "
+                        f"rotation forward, backward, Adam) | {st['ms_median']:.0f} ms median, {st['ms_p90']:.0f} ms "
+                        f"p90 | - | {th} CPU threads |")
     coord = _load("coordination.json")
     if coord:
         th = coord["machine"]["threads"]
