@@ -303,14 +303,15 @@ class DQNTrainer:
             reward = grasp_reward(held, bool(mask[action.i, action.j]))
             self.replay.add(self._transition(obs, action, reward, obs, held))
             if d is not None:
-                self._record_grasp(*grasp_sample(d, action.r, action.i, action.j), int(held))
+                # recorded under the iteration this motion completes, like the executed grasp
+                self._record_grasp(*grasp_sample(d, action.r, action.i, action.j), int(held), self.iteration + 1)
 
-    def _record_grasp(self, features: np.ndarray, crop: np.ndarray, label: int) -> None:
+    def _record_grasp(self, features: np.ndarray, crop: np.ndarray, label: int, iteration: int | None = None) -> None:
         """A coordinator sample (five features, m_t, target grasped): kept for f_a and written to RUN/coordinator."""
         self.coord_samples["features"].append(features.astype(np.float32))
         self.coord_samples["crops"].append(crop.astype(np.float16))
         self.coord_samples["labels"].append(label)
-        self.recorder.add(features, crop, label, self.iteration)
+        self.recorder.add(features, crop, label, self.iteration if iteration is None else iteration)
 
     def _transition(self, obs, action: Action, reward: float, nxt, done: bool) -> dict:
         from iosg_cli.policy.coordinator import similarity_input

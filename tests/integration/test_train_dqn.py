@@ -137,15 +137,18 @@ def test_warm_start_from_the_oracle_comes_first_and_is_recorded(tmp_path):
         "iterations: 3, scene: stage1-3-obstacles, train_coordinator: true}\n  - {name: s3",
         "iterations: 2, scene: stage1-3-obstacles, train_coordinator: true}\n  - {name: s3"))
     run = tmp_path / "warm"
+    # 8 oracle motions with checkpoint_every 4 and episodes of at most 3 motions: a checkpoint falls inside the
+    # oracle stage, and the oracle's tries after it are recorded under the iteration they belong to
     res = iosg("train-dqn", "--run", str(run), "--config", str(tmp_path / "tiny.yaml"), "--warm-start", "oracle",
-               "--warm-start-iterations", "2")
+               "--warm-start-iterations", "8")
     assert res.returncode == 0, res.stderr
     log = rows(run)
     assert log[0]["stage"] == "warm-start-oracle" and {r["stage"] for r in log} >= {"warm-start-oracle", "s1"}
+    assert sum(r["stage"] == "warm-start-oracle" for r in log) >= 8     # a stage ends at an episode end
     import json
 
     recorded = json.loads((run / "iosg-run.json").read_text())["config"]["stages"]
-    assert recorded[0]["kind"] == "oracle" and recorded[0]["iterations"] == 2
+    assert recorded[0]["kind"] == "oracle" and recorded[0]["iterations"] == 8
     # the grasps the oracle simulated before acting are labelled transitions too: more than one per motion
     from iosg_cli.train.replay import PrioritizedReplay
 
