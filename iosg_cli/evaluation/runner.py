@@ -236,7 +236,7 @@ def summarise(results: list[TrialResult], config: EvalConfig) -> dict:
         "seed": config.seed,
         "trials_per_case": config.trials,
         "workers": config.workers,
-        "policy_options": {k: v for k, v in config.policy_options},
+        "policy_options": dict(config.policy_options),
         "similarity": config.similarity,
         "segmenter": config.segmenter if config.similarity else None,
         "cases": cases,

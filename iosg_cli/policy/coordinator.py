@@ -81,8 +81,9 @@ def decide(dqn, obs: Observation, c_g: int, coordinator=None, mask_threshold: fl
     grasp_ok, push_ok = depth > 0.01, None
     if memory is not None:
         allowed = memory.allowed(Primitive.GRASP, q_grasp.shape)
-        if allowed is not None and (grasp_ok[None] & allowed).any():
-            grasp_ok = grasp_ok[None] & allowed
+        narrowed = grasp_ok[None] & allowed if allowed is not None else None
+        if narrowed is not None and narrowed.any():
+            grasp_ok = narrowed
         push_ok = memory.allowed(Primitive.PUSH, q_push.shape)
     grasp, push = best_index(q_grasp, grasp_ok), best_index(q_push, push_ok)
     features, mask = features_from_maps(float(q_grasp[grasp]), float(q_push[push]), s, depth, c_g, mask_threshold)

@@ -320,7 +320,8 @@ class DQNTrainer:
         def state(o):
             return compact_state(o.heightmaps.color, o.heightmaps.depth, similarity_input(o))
 
-        tr = {"state": state(obs), "next_state": state(nxt),
+        current = state(obs)
+        tr = {"state": current, "next_state": current if nxt is obs else state(nxt),   # oracle tries: s' = s
               "action": np.array([int(action.primitive == Primitive.GRASP), action.r, action.i, action.j], np.int64),
               "reward": float(reward), "done": bool(done)}
         if self.update_cfg.stored_future:
