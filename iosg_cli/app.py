@@ -7,6 +7,7 @@ import sys
 import typer
 
 from iosg_cli import __version__
+from iosg_cli.commands import calibrate as calibrate_cmd
 from iosg_cli.commands import plugins as plugins_cmd
 from iosg_cli.commands import scenes as scenes_cmd
 from iosg_cli.commands import zoo as zoo_cmd
@@ -14,6 +15,7 @@ from iosg_cli.commands.classifiers import eval_roc_command, train_classifiers_co
 from iosg_cli.commands.data import gen_data_command
 from iosg_cli.commands.dqn import train_dqn_command
 from iosg_cli.commands.eval import eval_command
+from iosg_cli.commands.real import run_real_command
 from iosg_cli.commands.tsn import eval_tsn_command, train_tsn_command, tsn_ablation_command
 
 app = typer.Typer(
@@ -26,6 +28,7 @@ app = typer.Typer(
 app.add_typer(scenes_cmd.app, name="scenes")
 app.add_typer(plugins_cmd.app, name="plugins")
 app.add_typer(zoo_cmd.app, name="zoo")
+app.add_typer(calibrate_cmd.app, name="calibrate")
 app.command("eval")(eval_command)
 app.command("gen-data")(gen_data_command)
 app.command("train-tsn")(train_tsn_command)
@@ -34,6 +37,7 @@ app.command("tsn-ablation")(tsn_ablation_command)
 app.command("train-dqn")(train_dqn_command)
 app.command("train-classifiers")(train_classifiers_command)
 app.command("eval-roc")(eval_roc_command)
+app.command("run-real")(run_real_command)
 
 
 def _version(value: bool):
@@ -74,9 +78,11 @@ def main() -> None:
         if isinstance(returned, int):
             code = returned
     except IosgError as exc:
+        from rich.markup import escape
+
         from iosg_cli.commands.ui import err_console
 
-        err_console.print(f"[red]error:[/] {exc}", highlight=False)
+        err_console.print(f"[red]error:[/] {escape(str(exc))}", highlight=False)   # user text may hold [brackets]
         code = 2
     except typer.Exit as exc:
         code = exc.exit_code

@@ -72,6 +72,18 @@ def depth_to_points(depth: np.ndarray, camera: CameraInfo) -> np.ndarray:
     return pts @ rot.T + camera.pose[:3, 3].astype(np.float32)
 
 
+def world_to_image(points: np.ndarray, camera: CameraInfo) -> tuple[np.ndarray, np.ndarray]:
+    """Project world points (N, 3) into the image: (pixels (N, 2) as (u, v), z-depth (N,)); the inverse of
+    :func:`depth_to_points`."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    pose = np.asarray(camera.pose, dtype=np.float64)
+    cam = (pts - pose[:3, 3]) @ pose[:3, :3]
+    z = cam[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uv = np.stack([camera.fx * cam[:, 0] / z + camera.cx, camera.fy * cam[:, 1] / z + camera.cy], axis=1)
+    return uv, z
+
+
 def validate_depth(depth: np.ndarray, name: str = "depth") -> np.ndarray:
     """Check a depth image: 2-D, finite where valid, not empty. Returns float32 depth.
 

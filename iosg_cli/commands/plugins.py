@@ -1,4 +1,4 @@
-"""iosg plugins: the segmentation and similarity backends found through entry points."""
+"""iosg plugins: the segmentation and similarity backends and the camera and robot drivers found through entry points."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from rich.table import Table
 
 from iosg_cli.commands.ui import console
 
-app = typer.Typer(help="List the segmentation and similarity backends (built-ins and installed plugins).",
+app = typer.Typer(help="List the segmentation and similarity backends and the camera and robot drivers (built-ins and plugins).",
                   no_args_is_help=True)
 
 
@@ -22,7 +22,8 @@ def list_plugins():
     with warnings.catch_warnings(record=True):
         warnings.simplefilter("always")
         records = plugin_report(force=True)
-    table = Table(title="backends (entry-point groups iosg.segmenters, iosg.similarity)")
+    table = Table(title="backends and drivers (entry-point groups iosg.segmenters, iosg.similarity, "
+                        "iosg.cameras, iosg.robots)")
     for col in ("kind", "name", "from", "status", "select with"):
         table.add_column(col, overflow="fold")           # narrow terminals wrap, never cut a name
     styles = {"loaded": "[green]loaded", "failed": "[red]failed (see below)", "skipped": "[yellow]skipped: name taken"}
@@ -35,4 +36,4 @@ def list_plugins():
             console.print(f"[red]{r.status}[/] {r.kind} {r.name} ({r.value}, from {r.distribution}): "
                           f"{escape(r.error)}", soft_wrap=True, highlight=False)
     console.print("Built-ins keep their names; any entry can also be selected as DISTRIBUTION:NAME "
-                  "(e.g. --similarity iosg:tsn).", highlight=False)
+                  "(e.g. --similarity iosg:tsn, --robot iosg:tcp-json).", highlight=False)

@@ -175,5 +175,10 @@ def load_plugins(force: bool = False) -> None:
 
 
 def plugin_report(force: bool = False) -> list[PluginRecord]:
+    """Every entry of the four groups: segmenters, similarity backends, camera and robot drivers."""
+    from iosg_cli.real.registry import CAMERAS, ROBOTS
+
     load_plugins(force)
-    return SEGMENTERS.records + SIMILARITY.records
+    CAMERAS.load(force)
+    ROBOTS.load(force)
+    return SEGMENTERS.records + SIMILARITY.records + CAMERAS.records + ROBOTS.records

@@ -22,8 +22,10 @@ from iosg_cli.types import Workspace
 SCENE_SUFFIXES = (".yaml", ".yml")
 
 
-class _Section:
-    """Reads one mapping of the YAML, tracking the dotted field path for errors."""
+class YamlSection:
+    """Reads one mapping of the YAML, tracking the dotted field path for errors (of type ``error_type``)."""
+
+    error_type: type[SceneError] = SceneError
 
     def __init__(self, data: Any, path: str, source: str, allowed: tuple[str, ...]):
         self.source, self.path = source, path
@@ -44,7 +46,7 @@ class _Section:
         return f"{self.path}.{key}" if self.path else key
 
     def error(self, message: str, fix: str, field: str | None = None) -> SceneError:
-        return SceneError(message, source=self.source, field=field or self.path, fix=fix)
+        return self.error_type(message, source=self.source, field=field or self.path, fix=fix)
 
     def has(self, key: str) -> bool:
         return key in self.data and self.data[key] is not None
@@ -111,6 +113,9 @@ class _Section:
             return parse_color(raw)
         except ValueError as exc:
             raise self.error(str(exc), "write a colour name such as red, or [255, 0, 0]", field=self.sub(key)) from None
+
+
+_Section = YamlSection
 
 
 def _field_names(cls) -> tuple[str, ...]:

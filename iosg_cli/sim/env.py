@@ -328,7 +328,14 @@ class TabletopEnv:
         if depth_hm is None:
             depth_hm = (self._last or self.observe()).heightmaps.depth
         position, theta, surface = self.action_geometry(action, depth_hm)
-        outcome = self.execute(action.primitive, position, theta, surface)
+        return self.perform(action, position, theta, surface)
+
+    def perform(self, action: Action, position, theta: float, surface: float, top: float | None = None) -> StepResult:
+        """Execute a primitive at a world pose, then remove what it holds, send the hand home and settle.
+
+        ``top`` is the clutter's highest point the hand keeps clear of (default: measured, ``clutter_top``);
+        the ``sim`` robot driver passes the one its command was planned with."""
+        outcome = self.execute(action.primitive, position, theta, surface, top)
         held = self.objects[outcome.held_body] if outcome.held_body is not None else None
         result = StepResult(action, MotionOutcome(outcome.primitive, np.asarray(outcome.start, float),
                                                   np.asarray(outcome.end, float), bool(outcome.blocked),
@@ -350,11 +357,12 @@ class TabletopEnv:
         radius = max(1, int(round(0.004 / self.workspace.resolution)))
         return position, theta, geometry.local_height(depth_hm, action.i, action.j, radius)
 
-    def execute(self, primitive: Primitive, position, theta: float, surface: float) -> PrimitiveOutcome:
+    def execute(self, primitive: Primitive, position, theta: float, surface: float,
+                top: float | None = None) -> PrimitiveOutcome:
         """Run a primitive at a world position without any bookkeeping (used by ``step`` and lookahead).
 
         Simulator-internal: the outcome names pybullet bodies (``held_body``); ``step`` returns plain data."""
-        top = self.clutter_top()
+        top = self.clutter_top() if top is None else top
         if primitive == Primitive.PUSH:
             return push(self.mover, position, theta, surface, top)
         return grasp(self.mover, position, theta, surface, list(self.objects), top)

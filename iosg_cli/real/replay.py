@@ -1,0 +1,136 @@
+"""The ``replay`` camera and the ``dry-run`` robot: a recorded run played back offline, or a rehearsal with an
+operator answering for the gripper."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from iosg_cli.errors import IosgError
+from iosg_cli.real.drivers import CameraError, DriverContext, Frame, Intrinsics, RobotCommand, RobotError, RobotReply
+from iosg_cli.real.record import frame_paths, read_steps
+
+
+class ReplayCamera:
+    """Serves the frames of a ``run-real --record`` folder in the order they were captured."""
+
+    name = "replay"
+
+    def __init__(self, context: DriverContext, path: str | None = None):
+        if not path:
+            raise IosgError("the replay camera needs the record folder", source="--camera-opt",
+                            fix="add --camera-opt path=RECORD_DIR (written by 'iosg run-real --record')")
+        self.folder = Path(str(path)).expanduser()
+        camera = self.folder / "camera.json"
+        if not camera.is_file():
+            raise IosgError("not a run-real record (no camera.json)", source=str(self.folder),
+                            fix="give a folder written by 'iosg run-real --record'")
+        try:
+            self._intrinsics = Intrinsics(**json.loads(camera.read_text(encoding="utf-8")))
+        except (ValueError, TypeError) as exc:
+            raise IosgError(f"camera.json is unreadable: {exc}", source=str(camera),
+                            fix="the record is damaged; record the run again") from None
+        self.index = 0
+
+    def intrinsics(self) -> Intrinsics:
+        return self._intrinsics
+
+    def capture(self) -> Frame:
+        rgb_path, depth_path = frame_paths(self.folder, self.index)
+        if not rgb_path.is_file() or not depth_path.is_file():
+            raise CameraError(f"the record has no frame {self.index} (it holds {self.index} frames)",
+                              source=f"camera replay {self.folder}",
+                              fix="the replayed run asked for more frames than the recorded one took: "
+                                  "its decisions differ from the record's")
+        import cv2
+
+        bgr = cv2.imread(str(rgb_path), cv2.IMREAD_COLOR)
+        try:
+            depth = np.load(depth_path, allow_pickle=False)
+        except (ValueError, OSError) as exc:
+            raise CameraError(f"{depth_path.name} is unreadable: {exc}", source=f"camera replay {self.folder}",
+                              fix="the record is damaged; record the run again") from None
+        if bgr is None:
+            raise CameraError(f"{rgb_path.name} is unreadable", source=f"camera replay {self.folder}",
+                              fix="the record is damaged; record the run again")
+        self.index += 1
+        return Frame(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), depth.astype(np.float32))
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+ANSWERS = {"t": (True, True), "target": (True, True), "o": (True, False), "other": (True, False),
+           "n": (False, False), "nothing": (False, False)}
+QUESTION = "Did the grasp hold an object? [t] the target, [o] another object, [n] nothing"
+
+
+class DryRunRobot:
+    """Moves nothing: prints each command and asks the operator what a grasp held.
+
+    ``answers`` scripts the replies instead: ``t,n,o`` (one letter per grasp), a text file with one
+    answer per line, or a record folder (its replies, push and grasp, in order: a replay).
+    """
+
+    name = "dry-run"
+
+    def __init__(self, context: DriverContext, answers: str | None = None):
+        self.say, self.ask = context.say, context.ask
+        self.replies: list[RobotReply] | None = None
+        self.grasp_answers: list[str] | None = None
+        if answers:
+            self._script(str(answers))
+        self.sent: list[RobotCommand] = []
+
+    def _script(self, answers: str) -> None:
+        path = Path(answers).expanduser()
+        if path.is_dir():
+            self.replies = [RobotReply(**{k: s["reply"][k] for k in ("held", "held_target", "detail")})
+                            for s in read_steps(path) if "reply" in s]
+            return
+        items = path.read_text(encoding="utf-8").split() if path.is_file() else answers.split(",")
+        items = [a.strip().lower() for a in items if a.strip()]
+        bad = [a for a in items if a not in ANSWERS]
+        if bad:
+            raise IosgError(f"unknown answer {bad[0]!r}", source="--robot-opt answers",
+                            fix="answer t (the target), o (another object) or n (nothing), e.g. answers=n,t")
+        self.grasp_answers = items
+
+    def execute(self, command: RobotCommand) -> RobotReply:
+        self.sent.append(command)
+        x, y, z = command.position
+        self.say(f"dry-run {command.kind} {command.index}: x {x:.3f} y {y:.3f} z {z:.3f} m, yaw "
+                 f"{command.yaw:.3f} rad" + (f", {command.length:.2f} m along ({command.direction[0]:.2f}, "
+                                             f"{command.direction[1]:.2f})" if command.kind == "push" else ""))
+        if self.replies is not None:
+            if not self.replies:
+                raise RobotError("the recorded replies ran out", source="robot dry-run",
+                                 fix="the replayed run sent more motions than the recorded one")
+            return self.replies.pop(0)
+        if command.kind != "grasp":
+            return RobotReply(False, False, {"dry_run": True})
+        if self.grasp_answers is not None:
+            if not self.grasp_answers:
+                raise RobotError("the scripted answers ran out", source="robot dry-run",
+                                 fix="give one answer per grasp in answers=")
+            answer = self.grasp_answers.pop(0)
+        elif self.ask is not None:
+            answer = ""
+            while answer not in ANSWERS:
+                answer = str(self.ask(QUESTION)).strip().lower()
+        else:
+            raise RobotError("no operator to ask what the grasp held", source="robot dry-run",
+                             fix="run it in a terminal, or script the answers with --robot-opt answers=t,n")
+        held, target = ANSWERS[answer]
+        return RobotReply(held, target, {"dry_run": True, "answer": answer})
+
+    def stop(self) -> None:
+        """Nothing moves."""
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+__all__ = ["ReplayCamera", "DryRunRobot"]

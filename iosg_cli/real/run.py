@@ -1,0 +1,232 @@
+"""``iosg run-real``'s loop: the paper's search-and-grasp task on a camera and robot, through ``rollout``.
+
+segment -> similarity S -> heightmaps -> policy -> robot command -> driver, until the target is held or the
+motion limit; every step recorded when a recorder is given. Any fault (a driver that stops answering, an
+unsafe action, the operator declining, Ctrl-C) stops the robot safely, marks the record and is raised again.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from iosg_cli.errors import IosgError
+from iosg_cli.real.calibration import Calibration, dump_calibration
+from iosg_cli.real.drivers import Camera, DriverError, OperatorStop, Robot, RobotCommand, UnsafeAction
+from iosg_cli.real.env import RealEnv, RealEnvConfig
+from iosg_cli.types import ReferenceView
+
+
+@dataclass
+class RunConfig:
+    policy: str = "iosg-coordinator"
+    policy_options: dict = field(default_factory=dict)
+    similarity: str | None = "tsn"
+    segmenter: str = "depth"
+    similarity_model: str | None = None
+    max_motions: int = 15
+    seed: int = 0
+    target_threshold: float = 0.5
+
+
+@dataclass
+class RealScene:
+    """What the task and the rollout need of a 'scene' on a real table: a name, the task and the motion limit."""
+
+    max_motions: int = 15
+    name: str = "real"
+    task: str = "search-and-grasp"
+
+    def motion_limit(self, n_cluster: int | None = None) -> int:
+        return int(self.max_motions)
+
+
+@dataclass
+class RunResult:
+    success: bool
+    motions: int
+    reason: str
+    steps: list = field(default_factory=list)
+    seconds: float = 0.0
+
+    def to_dict(self) -> dict:
+        return {"success": self.success, "motions": self.motions, "reason": self.reason,
+                "seconds": round(self.seconds, 3), "steps": self.steps}
+
+
+def load_reference(path: str | Path, mask: str | Path | None = None) -> ReferenceView:
+    """The target's reference: a photo (PNG/JPEG; its alpha channel, or ``mask``, marks the target; else the whole
+    image) or a recorded ``reference.npz`` (rgb, depth, mask)."""
+    import cv2
+
+    path = Path(path)
+    if not path.is_file():
+        raise IosgError("reference image not found", source=str(path), fix="give a PNG or JPEG of the target")
+    if path.suffix.lower() == ".npz":
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                view = ReferenceView(np.asarray(data["rgb"], np.uint8), np.asarray(data["depth"], np.float32),
+                                     np.asarray(data["mask"], bool))
+        except (KeyError, ValueError, OSError) as exc:
+            raise IosgError(f"not a reference view: {exc}", source=str(path),
+                            fix="give a reference.npz from a run-real record, or a PNG/JPEG") from None
+    else:
+        img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        if img is None or img.ndim not in (2, 3):
+            raise IosgError("cannot read the reference image", source=str(path), fix="give a PNG or JPEG file")
+        if img.ndim == 2:
+            img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
+        if img.dtype != np.uint8:
+            img = (img / 257).astype(np.uint8) if img.dtype == np.uint16 else img.astype(np.uint8)
+        alpha = img[..., 3] > 127 if img.shape[2] == 4 else None
+        rgb = cv2.cvtColor(img[..., :3], cv2.COLOR_BGR2RGB)
+        view = ReferenceView(rgb, np.zeros(rgb.shape[:2], np.float32),
+                             alpha if alpha is not None else np.ones(rgb.shape[:2], bool))
+    if mask is not None:
+        m = cv2.imread(str(mask), cv2.IMREAD_GRAYSCALE)
+        if m is None or m.shape != view.rgb.shape[:2]:
+            raise IosgError("cannot read the mask, or it differs in size from the reference image", source=str(mask),
+                            fix="give a grey PNG of the reference's size, non-zero on the target")
+        view.mask = m > 0
+    if view.rgb.ndim != 3 or view.mask.shape != view.rgb.shape[:2] or not view.mask.any():
+        raise IosgError("the reference marks no target pixel", source=str(mask or path),
+                        fix="give a mask (or alpha channel) that is non-zero on the target")
+    return view
+
+
+def reference_picture(view: ReferenceView, size: int = 128) -> np.ndarray:
+    from iosg_cli.sim.env import square_crop
+
+    return square_crop(view, size)
+
+
+class _Timed:
+    """A policy wrapper timing ``act``; ``seen`` keeps, with that time, the log of the observation it acted on
+    (``latest``, filled by perception). Everything else is passed through."""
+
+    def __init__(self, policy, latest: dict):
+        self._policy, self._latest = policy, latest
+        self.name, self.privileged = policy.name, getattr(policy, "privileged", False)
+        self.seen: dict = {}
+
+    def reset(self, context):
+        self._policy.reset(context)
+
+    def act(self, obs):
+        started = time.perf_counter()
+        action = self._policy.act(obs)
+        self.seen = dict(self._latest, decide_s=time.perf_counter() - started)
+        return action
+
+    def __getattr__(self, name):
+        return getattr(self._policy, name)
+
+
+def make_run_policy(config: RunConfig):
+    from iosg_cli.policy import POLICIES
+
+    factory = POLICIES.get(config.policy)
+    policy = factory(**config.policy_options)
+    if getattr(policy, "privileged", False):
+        raise IosgError(f"policy {config.policy!r} is privileged: it needs the simulator's ground truth",
+                        source="--policy", fix="use a learned policy (iosg-coordinator, gti-coordinator) or random")
+    return policy
+
+
+def run_real(camera: Camera, robot: Robot, calibration: Calibration, reference: ReferenceView, config: RunConfig,
+             *, recorder=None, confirm: Callable[[RobotCommand], bool] | None = None,
+             on_step: Callable[[dict], None] | None = None) -> RunResult:
+    """Run the task once; returns what happened. Drivers are stopped and closed whatever happens."""
+    from iosg_cli.evaluation.record import panel
+    from iosg_cli.perception.pipeline import make_perceiver
+    from iosg_cli.rollout import rollout
+    from iosg_cli.tasks.task import SearchAndGraspTask
+
+    started = time.perf_counter()
+    picture = reference_picture(reference)
+    env = None
+    try:
+        policy = make_run_policy(config)
+        env = RealEnv(camera, robot, calibration, reference, picture, RealEnvConfig(config.target_threshold),
+                      confirm, recorder)
+        if recorder is not None:
+            recorder.calibration(dump_calibration(calibration))
+            recorder.camera(env.intrinsics)
+            recorder.reference(reference, picture)
+        latest: dict = {}                   # the last observation's frame log and perception time
+        base = make_perceiver(config.similarity, config.segmenter, config.similarity_model)
+
+        def perceive(obs, truth=None):
+            t0 = time.perf_counter()
+            obs = base(obs, truth)
+            log = env.frame_log
+            latest.clear()
+            latest.update(frame=log.frame, depth_repair=log.depth_repair, capture_s=log.capture_s,
+                          perceive_s=time.perf_counter() - t0)
+            return obs
+
+        steps: list[dict] = []
+        push_length = calibration.motion.push_length
+
+        def on_observation(k, obs, action):
+            if recorder is not None:
+                recorder.picture(k, panel(obs, action, push_length))
+
+        timed = _Timed(policy, latest)
+
+        def step_record(t) -> None:
+            log, seen = env.motion_log, timed.seen
+            timings = {k: round(float(seen.get(k, 0.0)), 4) for k in ("capture_s", "perceive_s", "decide_s")}
+            timings["execute_s"] = round(log.execute_s, 4)
+            record = {"index": t.index, "frame": seen.get("frame"), "action": t.action.to_dict(),
+                      "command": log.command.to_dict() if log.command else None,
+                      "reply": log.reply.to_dict() if log.reply else None,
+                      "held_target": bool(t.result.grasped_target), "held_target_from": log.held_target_from,
+                      "decision": dict(t.info), "depth_repair": seen.get("depth_repair"), "timings": timings,
+                      "done": t.done, "success": t.success}
+            steps.append(record)
+            if recorder is not None:
+                recorder.step(record)
+            if on_step is not None:
+                on_step(record)
+
+        scene = RealScene(config.max_motions)
+        episode = rollout(env, scene, timed, SearchAndGraspTask(scene), seed=np.random.default_rng(config.seed),
+                          perceive=perceive, on_step=step_record, on_observation=on_observation,
+                          scene_name="real")
+        result = RunResult(episode.success, episode.motions, episode.reason, steps, time.perf_counter() - started)
+        if recorder is not None:
+            recorder.status("finished", outcome={k: v for k, v in result.to_dict().items() if k != "steps"})
+        robot.stop()
+        return result
+    except BaseException as exc:
+        _safe_stop(robot)
+        if recorder is not None:
+            status = "interrupted" if isinstance(exc, KeyboardInterrupt) else (
+                "stopped" if isinstance(exc, OperatorStop) else "failed")
+            kind = ("unsafe action" if isinstance(exc, UnsafeAction) else "driver fault"
+                    if isinstance(exc, DriverError) else type(exc).__name__)
+            recorder.status(status, message=str(exc) or type(exc).__name__, fault=kind)
+        raise
+    finally:
+        if recorder is not None:
+            recorder.close()
+        for driver in (camera, robot):
+            try:
+                driver.close()
+            except Exception:         # a driver that fails to close must not hide the run's outcome
+                pass
+
+
+def _safe_stop(robot: Robot) -> None:
+    try:
+        robot.stop()
+    except BaseException:
+        pass
+
+
+__all__ = ["run_real", "RunConfig", "RunResult", "RealScene", "load_reference", "make_run_policy"]

@@ -1,0 +1,91 @@
+"""Calibration files: a valid one round-trips; each kind of mistake names the file, the field and the fix."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from iosg_cli.real.calibration import (CalibrationError, dump_calibration, load_calibration, quaternion_matrix,
+                                       sim_calibration)
+
+
+def _write(tmp_path, data, name="cal.yaml"):
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data) if not isinstance(data, str) else data)
+    return path
+
+
+def _valid():
+    return {"camera": {"intrinsics": {"width": 640, "height": 480, "fx": 610.0, "fy": 611.0, "cx": 320.5, "cy": 239.5}},
+            "camera_to_robot": {"translation": [0.5, 0.0, 0.8], "quaternion": [1.0, 0.0, 0.0, 0.0]},
+            "workspace": {"x": [0.3, 0.748], "y": [-0.224, 0.224]}, "table_height": 0.02,
+            "tool": {"offset": [0.0, 0.0, 0.1034], "yaw_offset": 0.785}}
+
+
+def test_valid_file_loads_and_round_trips(tmp_path):
+    cal = load_calibration(_write(tmp_path, _valid()))
+    assert cal.intrinsics.width == 640 and cal.intrinsics.cx == 320.5
+    assert cal.workspace.shape == (224, 224) and cal.workspace.z == pytest.approx((0.02, 0.42))
+    assert cal.table_height == 0.02 and cal.tool.offset[2] == 0.1034
+    # quaternion (1, 0, 0, 0): 180 degrees about x, the camera looking down
+    np.testing.assert_allclose(cal.camera_to_robot[:3, 2], [0, 0, -1], atol=1e-12)
+    again = load_calibration(_write(tmp_path, dump_calibration(cal), "again.yaml"))
+    np.testing.assert_array_equal(again.camera_to_robot, cal.camera_to_robot)
+    assert again.workspace == cal.workspace and again.intrinsics == cal.intrinsics and again.tool == cal.tool
+
+
+def test_sim_calibration_matches_the_simulator_camera():
+    from iosg_cli.sim.camera import CameraSpec
+
+    cal = sim_calibration()
+    np.testing.assert_allclose(cal.camera_to_robot, CameraSpec().info().pose)
+    assert cal.intrinsics is None and cal.table_height == 0.0
+
+
+@pytest.mark.parametrize("change, field, words", [
+    (lambda d: d.pop("camera_to_robot"), "camera_to_robot", "missing field"),
+    (lambda d: d["camera_to_robot"].update(quaternion=[0.5, 0.0, 0.0, 0.0]), "camera_to_robot.quaternion", "norm"),
+    (lambda d: d.update(camera_to_robot={"matrix": [[1, 0, 0, 0], [0, 2, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]}),
+     "camera_to_robot.matrix", "not a rotation"),
+    (lambda d: d.update(camera_to_robot={"matrix": [[1, 0, 0], [0, 1, 0]]}), "camera_to_robot.matrix", "rows of 4"),
+    (lambda d: d["workspace"].update(x=[0.3, 0.7491]), "workspace.x", "whole number"),
+    (lambda d: d["workspace"].update(y=[0.2, -0.2]), "workspace.y", "low < high"),
+    (lambda d: d["camera"]["intrinsics"].update(cx=700.0), "camera.intrinsics.cx", "outside the image"),
+    (lambda d: d["camera"]["intrinsics"].pop("fy"), "camera.intrinsics.fy", "missing field"),
+    (lambda d: d["camera"].update(intrinsics="from-devise"), "camera.intrinsics", "unknown value"),
+    (lambda d: d.update(tabel_height=0.0), "tabel_height", "did you mean 'table_height'"),
+    (lambda d: d.update(table_height="high"), "table_height", "must be a number"),
+    (lambda d: d.update(limits={"x": [0.4, 0.6]}), "limits", "not inside the limits"),
+    (lambda d: d.update(limits={"z": [0.0, 0.1]}), "limits.z", "approach height"),
+    (lambda d: d["tool"].update(offset=[0.0, float("nan"), 0.0]), "tool.offset", "list of 3 numbers"),
+])
+def test_mistakes_name_file_field_and_fix(tmp_path, change, field, words):
+    data = _valid()
+    change(data)
+    path = _write(tmp_path, data)
+    with pytest.raises(CalibrationError) as err:
+        load_calibration(path)
+    text = str(err.value)
+    assert err.value.source == str(path) and err.value.field == field and words in text and "fix:" in text
+
+
+def test_unreadable_files(tmp_path):
+    with pytest.raises(CalibrationError, match="not found"):
+        load_calibration(tmp_path / "missing.yaml")
+    with pytest.raises(CalibrationError, match="not valid YAML") as err:
+        load_calibration(_write(tmp_path, "camera_to_robot: [1, 2\n"))
+    assert "line" in err.value.field
+    binary = tmp_path / "binary.yaml"
+    binary.write_bytes(b"\xff\xfe\x00garbage")
+    with pytest.raises(CalibrationError, match="not a text file"):
+        load_calibration(binary)
+
+
+def test_quaternion_matrix_is_a_rotation_about_its_axis():
+    angle = 0.7
+    q = [0.0, 0.0, math.sin(angle / 2), math.cos(angle / 2)]
+    np.testing.assert_allclose(quaternion_matrix(q), [[math.cos(angle), -math.sin(angle), 0],
+                                                      [math.sin(angle), math.cos(angle), 0], [0, 0, 1]], atol=1e-12)
