@@ -129,9 +129,17 @@ def run_real_command(
                            f"{command.yaw:.2f}?", console=console, default=False)
 
     table = step_table()
+    live = console.is_terminal and not confirm and robot != "dry-run"      # prompts and prints need a plain console
     try:
-        result = run_real(cam, rob, cal, view, config, recorder=recorder, confirm=ask_first if confirm else None,
-                          on_step=lambda r: (add_step_row(table, r), console.print(_row_line(r), highlight=False)))
+        if live:
+            from rich.live import Live
+
+            with Live(table, console=console, refresh_per_second=4):
+                result = run_real(cam, rob, cal, view, config, recorder=recorder,
+                                  on_step=lambda r: add_step_row(table, r))
+        else:
+            result = run_real(cam, rob, cal, view, config, recorder=recorder, confirm=ask_first if confirm else None,
+                              on_step=lambda r: (add_step_row(table, r), console.print(_row_line(r), highlight=False)))
     except KeyboardInterrupt:
         err_console.print("[red]interrupted[/]: the robot was told to stop" +
                           (f"; the record under {escape(str(record))} holds the motions so far" if record else ""),
@@ -140,7 +148,8 @@ def run_real_command(
     except OperatorStop as exc:
         err_console.print(f"[yellow]stopped[/]: {escape(str(exc))}", highlight=False)
         raise typer.Exit(1)
-    console.print(table)
+    if not live:
+        console.print(table)
     verdict = "[green]target grasped[/]" if result.success else f"[yellow]not grasped[/] ({escape(result.reason)})"
     console.print(f"{verdict} after {result.motions} motion(s) in {result.seconds:.1f} s", highlight=False)
     if out is not None:

@@ -331,3 +331,32 @@ def test_calibrate_table_fits_the_height_and_writes_a_copy(tmp_path):
     same = iosg("calibrate", "table", "--camera", "sim", "--camera-opt", f"scene={SCENE}", "--calibration", str(cal),
                 "--out", str(cal))
     assert same.returncode == 2 and "replace the input" in same.stderr
+
+
+def test_a_robot_driver_plugin_is_found_through_its_entry_point(tmp_path):
+    site = tmp_path / "site"
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    res = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation",
+                          "--target", str(site), os.path.join(root, "plugins", "iosg-plugin-example")],
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    env = {**os.environ, "PYTHONPATH": str(site)}
+    listed = subprocess.run([sys.executable, "-m", "iosg_cli", "plugins", "list"], capture_output=True, text=True,
+                            env=env)
+    assert any("command-log" in line and "plugin iosg-plugin-example" in line and "loaded" in line
+               for line in listed.stdout.splitlines()), listed.stdout
+    log = tmp_path / "commands.jsonl"
+    run = subprocess.run([sys.executable, "-m", "iosg_cli", "run-real", "--camera", "sim", "--camera-opt",
+                          f"scene={SCENE}", "--robot", "command-log", "--robot-opt", f"path={log}", "--max-motions",
+                          "2", "--out", str(tmp_path / "run.json")], capture_output=True, text=True, env=env)
+    assert run.returncode == 0, run.stderr
+    sent = [json.loads(line) for line in log.read_text().splitlines()]
+    report = json.loads((tmp_path / "run.json").read_text())
+    assert sent == [s["command"] for s in report["steps"]] and len(sent) == report["motions"] == 2
+
+
+def test_help_of_the_new_commands():
+    for cmd in (["run-real", "--help"], ["calibrate", "--help"], ["calibrate", "check", "--help"],
+                ["calibrate", "table", "--help"], ["calibrate", "sim", "--help"]):
+        res = iosg(*cmd)
+        assert res.returncode == 0 and "Usage" in res.stdout, cmd
