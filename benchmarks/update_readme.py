@@ -130,6 +130,15 @@ def table() -> str:
             rows.append(f"| `iosg eval {group} --policy {policy} --trials {res['trials_per_case']}` (shipped model) | "
                         f"{100 * st['success_rate']:.1f} % success, {st['mean_motions']:.2f} motions "
                         f"({st['valid_trials']} valid trials) | {bar[group]} | 2 CPU cores |")
+    real = _load("run_real.json")
+    if real:
+        m = real["median_step"]
+        rows.append(f"| `iosg run-real` on the sim camera and robot (hardware code path), shipped {real['group']} scenes, "
+                    f"one run each, {real['max_motions']} motions at most | {100 * real['success_rate']:.1f} % success, "
+                    f"{real['mean_motions']:.2f} motions; per motion (median of {real['motions_timed']}): capture "
+                    f"{1000 * m['capture_s']:.0f} ms, perception {1000 * m['perceive_s']:.0f} ms, decision "
+                    f"{1000 * m['decide_s']:.0f} ms, execution {m['execute_s']:.2f} s; replay identical in "
+                    f"{real['replay_identical']} of {len(real['runs'])} | - | {real['machine']['cpus']} CPU cores |")
     abl = _load("tsn_ablation.json")
     if abl:
         for r in abl["results"]:

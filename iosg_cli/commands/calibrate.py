@@ -16,23 +16,14 @@ app = typer.Typer(help="Check a calibration (workspace drawn on the camera image
 
 
 def _frame(camera: str, camera_opt: list[str], calibration: Optional[Path]):
-    from iosg_cli.real.depth import repair_depth
+    from iosg_cli.real.check import capture_for_check
     from iosg_cli.real.drivers import DriverContext, parse_options
-    from iosg_cli.real.env import resolve_intrinsics, workspace_region
     from iosg_cli.real.setup import open_camera, resolve_calibration
 
     opts = parse_options(camera_opt, "--camera-opt")
     cal = resolve_calibration(calibration, camera, opts)
-    cam = open_camera(camera, opts, DriverContext(calibration=cal, say=console.print))
-    try:
-        intrinsics = resolve_intrinsics(cal, cam)
-        frame = cam.capture()
-    finally:
-        cam.close()
-    d = cal.depth
-    depth, repair = repair_depth(frame.depth, d.max_hole_area, d.max_invalid, source=f"camera {camera}",
-                                 region=workspace_region(intrinsics, cal), max_region_invalid=d.max_workspace_invalid)
-    return cal, intrinsics, frame.rgb, depth, repair
+    cam = open_camera(camera, opts, DriverContext(calibration=cal, say=lambda text: console.print(escape(text))))
+    return (cal, *capture_for_check(cam, cal))
 
 
 @app.command("check")
@@ -94,7 +85,13 @@ def table_height(camera: str = typer.Option(..., "--camera", help="Camera driver
                   "the workspace points on it", highlight=False)
     console.print(f"calibration line: table_height: {fit.height:.4f}", highlight=False)
     if out is not None:
-        atomic_write_text(out, dump_calibration(cal.with_table_height(fit.height)))
+        import yaml
+
+        from iosg_cli.real.calibration import calibration_from_dict
+
+        text = dump_calibration(cal.with_table_height(fit.height))
+        calibration_from_dict(yaml.safe_load(text), str(out))       # still valid (limits, poses) before writing
+        atomic_write_text(out, text)
         console.print(f"wrote {escape(str(out))}", highlight=False)
 
 

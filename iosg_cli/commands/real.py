@@ -76,25 +76,23 @@ def run_real_command(
     from iosg_cli.real.drivers import DriverContext, OperatorStop, parse_options
     from iosg_cli.real.record import RunRecorder, check_record_folder
     from iosg_cli.real.run import RunConfig, load_reference, run_real
-    from iosg_cli.real.setup import open_camera, open_robot, policy_options, resolve_calibration
+    from iosg_cli.real.setup import (check_real_perception, close_drivers, open_camera, open_robot, policy_options,
+                                     resolve_calibration)
 
     cam_opts, rob_opts = parse_options(camera_opt, "--camera-opt"), parse_options(robot_opt, "--robot-opt")
     options = policy_options(policy, model, tau, device, avoid_failed)
-    if options and not similarity:
-        similarity = "tsn"
-    if similarity_model and not similarity:
-        similarity = "tsn"
-    if similarity:
-        from iosg_cli.perception import SEGMENTERS, SIMILARITY
-
-        SIMILARITY.get(similarity)
-        SEGMENTERS.get(segmenter)
+    similarity = similarity or "tsn"            # S decides whether a held object is the target, for every policy
+    check_real_perception(segmenter, similarity)
     cal = resolve_calibration(calibration, camera, cam_opts)
     inputs = [p for p in (reference, reference_mask, calibration) if p is not None]
+    for key, value in (*cam_opts.items(), *rob_opts.items()):       # a replayed record is an input too
+        folder = Path(str(value))
+        if key in ("path", "answers") and folder.exists():
+            inputs += [folder, *(p for p in folder.rglob("*") if p.is_file())] if folder.is_dir() else [folder]
     if record is not None:
         check_record_folder(record)
-        for item in inputs:
-            refuse_input_as_output(record, [item], "--record")
+        refuse_input_as_output(record, inputs, "--record")
+        check_output_file(record / "run.json", "--record")
     if out is not None:
         refuse_input_as_output(out, inputs, "--out")
         check_output_file(out, "--out")
@@ -105,21 +103,23 @@ def run_real_command(
     context = DriverContext(calibration=cal, say=lambda text: console.print(escape(text), highlight=False),
                             ask=_ask if console.is_terminal else None)
     cam = open_camera(camera, cam_opts, context)
+    rob = None
     try:
         rob = open_robot(robot, rob_opts, context)
+        if view is None:
+            view = cam.reference_view()
+        recorder = None
+        if record is not None:
+            recorder = RunRecorder(record, {"policy": policy, "policy_options": options, "camera": camera,
+                                            "camera_options": cam_opts, "robot": robot, "robot_options": rob_opts,
+                                            "similarity": similarity, "segmenter": segmenter,
+                                            "similarity_model": similarity_model, "max_motions": max_motions,
+                                            "seed": seed, "calibration": str(calibration or cal.source),
+                                            "reference": str(reference or "<sim scene>")})
     except BaseException:
-        cam.close()
+        close_drivers(cam, rob)
         raise
-    if view is None:
-        view = cam.reference_view()
     config = RunConfig(policy, options, similarity, segmenter, similarity_model, max_motions, seed)
-    recorder = None
-    if record is not None:
-        recorder = RunRecorder(record, {"policy": policy, "policy_options": options, "camera": camera,
-                                        "camera_options": cam_opts, "robot": robot, "robot_options": rob_opts,
-                                        "similarity": similarity, "segmenter": segmenter, "max_motions": max_motions,
-                                        "seed": seed, "calibration": str(calibration or cal.source),
-                                        "reference": str(reference or "<sim scene>")})
 
     def ask_first(command) -> bool:
         from rich.prompt import Confirm
@@ -129,7 +129,7 @@ def run_real_command(
                            f"{command.yaw:.2f}?", console=console, default=False)
 
     table = step_table()
-    live = console.is_terminal and not confirm and robot != "dry-run"      # prompts and prints need a plain console
+    live = console.is_terminal and not confirm and rob.name != "dry-run"    # prompts and prints need a plain console
     try:
         if live:
             from rich.live import Live

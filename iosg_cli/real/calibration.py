@@ -39,8 +39,18 @@ class ToolConfig:
 
 
 @dataclass(frozen=True)
+class Poses:
+    """Fingertip positions (robot frame) outside the motions: ``home``, out of the camera's view, ends every
+    command; ``drop``, beside the workspace, is where an object that is not the target is put down."""
+
+    home: tuple[float, float, float] | None = None
+    drop: tuple[float, float, float] | None = None
+
+
+@dataclass(frozen=True)
 class Limits:
-    """The box every commanded tool position must stay in (robot frame); None: derived from the workspace."""
+    """The box the fingertips must stay in (robot frame, tool offset not included); None: derived from the
+    workspace."""
 
     x: tuple[float, float] | None = None
     y: tuple[float, float] | None = None
@@ -70,6 +80,7 @@ class Calibration:
     workspace: Workspace = field(default_factory=Workspace)
     tool: ToolConfig = field(default_factory=ToolConfig)
     limits: Limits = field(default_factory=Limits)
+    poses: Poses = field(default_factory=Poses)
     depth: DepthLimits = field(default_factory=DepthLimits)
     motion: PrimitiveConfig = field(default_factory=PrimitiveConfig)
     depth_range: tuple[float, float] = (0.05, 2.0)
@@ -115,6 +126,9 @@ class Calibration:
         limits = {k: [float(v) for v in getattr(self.limits, k)] for k in ("x", "y", "z") if getattr(self.limits, k)}
         if limits:
             out["limits"] = limits
+        poses = {k: [float(v) for v in getattr(self.poses, k)] for k in ("home", "drop") if getattr(self.poses, k)}
+        if poses:
+            out["poses"] = poses
         return out
 
 
@@ -156,7 +170,7 @@ def load_calibration(path: str | Path) -> Calibration:
 def calibration_from_dict(data: Any, source: str = "<calibration>") -> Calibration:
     top = _Section(data if data is not None else {}, "", source,
                    ("version", "camera", "camera_to_robot", "workspace", "table_height", "tool", "limits",
-                    "depth", "motion"))
+                    "poses", "depth", "motion"))
     if not top.has("camera_to_robot"):
         raise top.error("missing field 'camera_to_robot'", "give the camera pose in the robot frame: "
                         "matrix: [[...] x 4] or translation: [x, y, z] with quaternion: [x, y, z, w]",
@@ -168,9 +182,10 @@ def calibration_from_dict(data: Any, source: str = "<calibration>") -> Calibrati
     workspace = _workspace(top, source, table)
     tool = _tool(top, source)
     limits = _limits(top, source)
+    poses = _poses(top, source)
     depth = _depth_limits(top, source)
     motion = _motion(top, source)
-    cal = Calibration(pose, intrinsics, workspace, tool, limits, depth, motion, depth_range, source)
+    cal = Calibration(pose, intrinsics, workspace, tool, limits, poses, depth, motion, depth_range, source)
     _check_limits(cal, top)
     return cal
 
@@ -294,6 +309,13 @@ def _limits(top: _Section, source: str) -> Limits:
     return Limits(_range(sec, "x"), _range(sec, "y"), _range(sec, "z"))
 
 
+def _poses(top: _Section, source: str) -> Poses:
+    if not top.has("poses"):
+        return Poses()
+    sec = _Section(top.data["poses"], "poses", source, ("home", "drop"))
+    return Poses(sec.vector("home", 3), sec.vector("drop", 3))
+
+
 def _depth_limits(top: _Section, source: str) -> DepthLimits:
     if not top.has("depth"):
         return DepthLimits()
@@ -313,13 +335,25 @@ def _motion(top: _Section, source: str) -> PrimitiveConfig:
 
 
 def _check_limits(cal: Calibration, top: _Section) -> None:
-    """The workspace must fit inside the safety box, or no action could ever be sent."""
+    """The workspace and the poses must fit inside the safety box, or they could never be reached."""
     (x0, x1), (y0, y1), (z0, z1) = cal.safety_box()
     ws = cal.workspace
     if not (x0 <= ws.x[0] and ws.x[1] <= x1 and y0 <= ws.y[0] and ws.y[1] <= y1):
         raise top.error(f"the workspace x {list(ws.x)}, y {list(ws.y)} is not inside the limits x [{x0}, {x1}], "
                         f"y [{y0}, {y1}]", "widen limits.x / limits.y or shrink the workspace", field="limits")
-    if not z0 < cal.table_height + cal.motion.approach_height <= z1 + 1e-9:
-        raise top.error(f"the approach height {cal.table_height + cal.motion.approach_height:.3f} m is outside "
-                        f"limits.z [{z0}, {z1}]", "raise limits.z's high end or lower motion.approach_height",
-                        field="limits.z")
+    approach = cal.table_height + cal.motion.approach_height
+    if not z0 < approach <= z1 + 1e-9:
+        field_name = "limits.z" if cal.limits.z else "motion.approach_height"
+        raise top.error(f"the approach height {approach:.3f} m is outside the fingertips' height limits "
+                        f"[{z0:.3f}, {z1:.3f}]", "raise limits.z's high end or lower motion.approach_height",
+                        field=field_name)
+    lowest = cal.table_height + min(cal.motion.min_push_height, cal.motion.min_grasp_height)
+    if lowest < z0 - 1e-9:
+        raise top.error(f"pushes or grasps may go down to {lowest:.4f} m, below the height limit {z0:.4f} m",
+                        "raise motion.min_push_height / min_grasp_height, or lower limits.z", field="motion")
+    for name in ("home", "drop"):
+        p = getattr(cal.poses, name)
+        if p is not None and not (x0 <= p[0] <= x1 and y0 <= p[1] <= y1 and z0 <= p[2] <= z1):
+            raise top.error(f"poses.{name} {list(p)} is outside the limits x [{x0:.3f}, {x1:.3f}], "
+                            f"y [{y0:.3f}, {y1:.3f}], z [{z0:.3f}, {z1:.3f}]",
+                            "widen limits to include it (only where the arm can safely go)", field=f"poses.{name}")

@@ -157,4 +157,18 @@ def calibration_check(rgb: np.ndarray, depth: np.ndarray, intrinsics: Intrinsics
     return CheckResult(image, corners, table, dict(depth_repair or {}))
 
 
-__all__ = ["calibration_check", "fit_table", "TableFit", "CheckResult", "workspace_corners"]
+def capture_for_check(camera, cal: Calibration):
+    """One frame of ``camera`` for a calibration check, as ``run-real`` would see it: (intrinsics, rgb, depth with
+    small holes filled, the repair report). The camera is closed afterwards."""
+    from iosg_cli.real.env import check_frame, prepare_depth, resolve_intrinsics, workspace_region
+
+    try:
+        intrinsics = resolve_intrinsics(cal, camera)
+        rgb, depth = check_frame(camera.capture(), intrinsics, f"camera {camera.name}")
+    finally:
+        camera.close()
+    depth, repair = prepare_depth(depth, cal, workspace_region(intrinsics, cal), f"camera {camera.name}")
+    return intrinsics, rgb, depth, repair
+
+
+__all__ = ["calibration_check", "fit_table", "TableFit", "CheckResult", "workspace_corners", "capture_for_check"]

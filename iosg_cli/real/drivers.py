@@ -84,10 +84,12 @@ class RobotCommand:
     (tool yaw offset included). ``direction`` is the push direction (cos theta, sin theta) and ``length``
     its length; a grasp has length 0 and ``depth``, how far below the local surface it closes.
     ``free_height`` is the height at which the hand moves freely above the clutter; ``waypoints`` spell
-    the whole motion out for drivers that execute straight-line moves.
+    the whole motion out for drivers that execute straight-line moves, ending at the calibration's home
+    pose when it has one. A ``place`` follows a grasp that held an object other than the target: to the
+    calibration's drop pose, open, home (no waypoints without a drop pose: the driver puts it away).
     """
 
-    kind: str                                   # push | grasp
+    kind: str                                   # push | grasp | place (put a non-target object down)
     position: tuple[float, float, float]
     yaw: float
     direction: tuple[float, float]
@@ -103,10 +105,22 @@ class RobotCommand:
         return (x + self.direction[0] * self.length, y + self.direction[1] * self.length, z)
 
     def to_dict(self) -> dict:
-        return {"kind": self.kind, "index": int(self.index), "position": [float(v) for v in self.position],
-                "yaw": float(self.yaw), "direction": [float(v) for v in self.direction],
-                "length": float(self.length), "depth": float(self.depth), "free_height": float(self.free_height),
-                "end": [float(v) for v in self.end], "waypoints": [w.to_dict() for w in self.waypoints]}
+        """Plain data (JSON); a value that is not known (a ``place`` without a drop pose) is None."""
+        return {"kind": self.kind, "index": int(self.index), "position": _numbers(self.position),
+                "yaw": _number(self.yaw), "direction": _numbers(self.direction),
+                "length": _number(self.length), "depth": _number(self.depth),
+                "free_height": _number(self.free_height), "end": _numbers(self.end),
+                "waypoints": [w.to_dict() for w in self.waypoints]}
+
+
+def _number(value) -> float | None:
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def _numbers(values) -> list | None:
+    out = [_number(v) for v in values]
+    return None if any(v is None for v in out) else out
 
 
 @dataclass
@@ -164,7 +178,8 @@ class DriverContext:
 
 
 def parse_options(items: list[str] | None, option: str) -> dict[str, Any]:
-    """``key=value`` strings -> a dict; values read as YAML scalars (numbers, true/false, text)."""
+    """``key=value`` strings -> a dict; values read as YAML scalars (numbers, true/false, text), except that
+    a value with a leading zero (a serial number, 0123) stays text."""
     import yaml
 
     out: dict[str, Any] = {}
@@ -174,8 +189,12 @@ def parse_options(items: list[str] | None, option: str) -> dict[str, Any]:
         if not sep or not key:
             raise IosgError(f"{item!r} is not key=value", source=option, fix=f"write {option} key=value, e.g. "
                             f"{option} host=192.168.1.10")
+        text = value.strip()
+        if len(text) > 1 and text[0] == "0" and text[1].isdigit():
+            out[key] = text
+            continue
         try:
-            parsed = yaml.safe_load(value) if value.strip() else ""
+            parsed = yaml.safe_load(value) if text else ""
         except yaml.YAMLError:
             parsed = value
         out[key] = parsed if isinstance(parsed, (int, float, bool, str)) or parsed is None else value

@@ -18,7 +18,7 @@ from iosg_cli.real.calibration import Calibration
 from iosg_cli.real.depth import repair_depth
 from iosg_cli.real.drivers import (Camera, CameraError, Intrinsics, OperatorStop, Robot, RobotCommand, RobotError,
                                    RobotReply)
-from iosg_cli.real.motion import plan_command
+from iosg_cli.real.motion import plan_command, plan_place
 from iosg_cli.types import Action, Observation, Primitive, ReferenceView
 
 
@@ -34,8 +34,9 @@ class FrameLog:
     """How the last observation was made."""
 
     frame: int | None = None          # its index in the record
-    capture_s: float = 0.0
+    capture_s: float = 0.0            # the driver's capture
     depth_repair: dict = field(default_factory=dict)
+    prepare_s: float = 0.0            # recording the frame, depth repair and heightmaps
 
 
 @dataclass
@@ -46,6 +47,31 @@ class MotionLog:
     reply: RobotReply | None = None
     held_target_from: str = ""
     execute_s: float = 0.0
+    place: RobotCommand | None = None         # after a grasp that held something else than the target
+    place_reply: RobotReply | None = None
+
+
+def check_frame(frame, intrinsics: Intrinsics, source: str) -> tuple[np.ndarray, np.ndarray]:
+    """(rgb, depth) of a driver's frame, checked against the intrinsics (uint8 colour, depth of the same size)."""
+    k = intrinsics
+    rgb, depth = np.asarray(frame.rgb), np.asarray(frame.depth)
+    if rgb.ndim != 3 or rgb.shape[2] < 3 or rgb.dtype != np.uint8:
+        raise CameraError(f"the colour frame has shape {rgb.shape} and type {rgb.dtype}", source=source,
+                          fix="the driver must give (h, w, 3) uint8 RGB")
+    if rgb.shape[:2] != (k.height, k.width) or depth.shape != (k.height, k.width):
+        raise CameraError(f"the frame is {rgb.shape[1]}x{rgb.shape[0]} (depth {depth.shape[::-1]}), the "
+                          f"intrinsics {k.width}x{k.height}", source=source,
+                          fix="use the intrinsics of the stream as it is captured (depth aligned to colour)")
+    return np.ascontiguousarray(rgb[..., :3]), depth.astype(np.float32)
+
+
+def prepare_depth(depth: np.ndarray, calibration: Calibration, region: np.ndarray, source: str):
+    """Depth outside the calibration's range marked missing, then small holes filled (``repair_depth``)."""
+    near, far = calibration.depth_range
+    depth = np.where((depth < near) | (depth > far), 0.0, depth).astype(np.float32)
+    d = calibration.depth
+    return repair_depth(depth, d.max_hole_area, d.max_invalid, source=source, region=region,
+                        max_region_invalid=d.max_workspace_invalid)
 
 
 def resolve_intrinsics(calibration: Calibration, camera: Camera) -> Intrinsics:
@@ -99,29 +125,18 @@ class RealEnv:
     def observe(self) -> Observation:
         started = time.perf_counter()
         frame = self.camera.capture()
-        rgb, depth = self._check_frame(frame)
+        captured = time.perf_counter()
+        source = f"camera {self.camera.name}"
+        rgb, depth = check_frame(frame, self.intrinsics, source)
         index = self.recorder.frame(rgb, depth) if self.recorder is not None else None
-        d = self.calibration.depth
-        depth, repair = repair_depth(depth, d.max_hole_area, d.max_invalid, source=f"camera {self.camera.name}",
-                                     region=self.region, max_region_invalid=d.max_workspace_invalid)
+        depth, repair = prepare_depth(depth, self.calibration, self.region, source)
         heightmaps = project_heightmaps(rgb, depth, self.camera_info, self.workspace)
         obs = Observation(rgb=rgb, depth=depth, camera=self.camera_info, heightmaps=heightmaps,
                           workspace=self.workspace, reference=self.reference_picture, reference_view=self.reference)
-        self.frame_log = FrameLog(index, time.perf_counter() - started, repair.to_dict())
+        self.frame_log = FrameLog(index, captured - started, repair.to_dict(), time.perf_counter() - captured)
         self._last = obs
         return obs
 
-    def _check_frame(self, frame) -> tuple[np.ndarray, np.ndarray]:
-        k, source = self.intrinsics, f"camera {self.camera.name}"
-        rgb, depth = np.asarray(frame.rgb), np.asarray(frame.depth)
-        if rgb.ndim != 3 or rgb.shape[2] < 3 or rgb.dtype != np.uint8:
-            raise CameraError(f"the colour frame has shape {rgb.shape} and type {rgb.dtype}", source=source,
-                              fix="the driver must give (h, w, 3) uint8 RGB")
-        if rgb.shape[:2] != (k.height, k.width) or depth.shape != (k.height, k.width):
-            raise CameraError(f"the frame is {rgb.shape[1]}x{rgb.shape[0]} (depth {depth.shape[::-1]}), the "
-                              f"intrinsics {k.width}x{k.height}", source=source,
-                              fix="use the intrinsics of the stream as it is captured (depth aligned to colour)")
-        return np.ascontiguousarray(rgb[..., :3]), depth.astype(np.float32)
 
     def step(self, action: Action) -> StepResult:
         obs = self._last if self._last is not None else self.observe()
@@ -139,6 +154,10 @@ class RealEnv:
         self._last = None
         held_target, source = self._held_target(action, reply, obs)
         self.motion_log.reply, self.motion_log.held_target_from = reply, source
+        if reply.held and not held_target:                  # put it away before looking again
+            place = plan_place(self.calibration, command.index, command.yaw)
+            self.motion_log.place = place
+            self.motion_log.place_reply = self.robot.execute(place)
         position = np.asarray(command.position, float)
         outcome = MotionOutcome(command.kind, position, np.asarray(command.end, float),
                                 held="object" if reply.held else None, details=dict(reply.detail))
@@ -164,4 +183,5 @@ class RealEnv:
         self.robot.close()
 
 
-__all__ = ["RealEnv", "RealEnvConfig", "FrameLog", "MotionLog", "resolve_intrinsics", "workspace_region"]
+__all__ = ["RealEnv", "RealEnvConfig", "FrameLog", "MotionLog", "resolve_intrinsics", "workspace_region",
+           "check_frame", "prepare_depth"]

@@ -1,12 +1,14 @@
 """Drivers for real hardware through optional extras: a RealSense camera, a Franka arm, a UR arm.
 
 Each driver imports its library only when constructed (``require_extra``), so iosg installs and runs
-without them: ``pip install 'iosg[realsense]'``, ``'iosg[franka]'`` or ``'iosg[ur]'`` adds one.
+without them: ``pip install -e '.[realsense]'`` (or ``[franka]``, ``[ur]``) in the checkout adds one.
+The arms need the calibration's ``poses.home`` (out of the camera's view) and ``poses.drop``.
 
 The arms execute ``RobotCommand.waypoints`` in order as straight Cartesian moves of the tool centre
-point, the hand pointing straight down with its jaws closing along the waypoint's yaw (rotation
-Rz(yaw) Rx(pi)). A parallel-jaw hand is symmetric, so yaw is folded into (-pi/2, pi/2] to spare the
-wrist. The tool centre point is the one configured on the robot (Franka Desk's end effector, the UR
+point, the hand pointing straight down (rotation Rz(a) Rx(pi)): for the UR, a = the waypoint's yaw, so
+the tool's x axis is the jaw axis (``tool.yaw_offset`` in the calibration corrects another mounting);
+for the Franka Hand, whose fingers slide along the flange's y axis, a = yaw + pi/2. A parallel-jaw hand
+is symmetric, so a is folded into (-pi/2, pi/2] to spare the wrist. The tool centre point is the one configured on the robot (Franka Desk's end effector, the UR
 pendant's TCP), which the calibration must match. Fingers: before a waypoint whose ``gripper`` is
 ``open`` the hand opens, before one that is ``closed`` it closes (if open), and after reaching a
 ``close`` waypoint it grasps; whether something is held is read at the end of the command if the hand
@@ -29,16 +31,32 @@ SLOW = 0.5                  # speed factor of "slow" waypoints (contact moves)
 MIN_HELD_WIDTH = 0.002      # metres between the Franka's fingers above which something is held
 
 
+def install_hint(extra: str, package: str) -> str:
+    return f"pip install {package} (or, in the iosg checkout: pip install -e '.[{extra}]')"
+
+
 def require_extra(module: str, extra: str, package: str, what: str):
     """Import ``module`` or raise an IosgError telling which extra installs it."""
     try:
         return importlib.import_module(module)
     except ImportError:
         raise IosgError(f"the {what} driver needs {package}, which is not installed", source=f"{what} driver",
-                        fix=f"pip install 'iosg[{extra}]'") from None
+                        fix=install_hint(extra, package)) from None
     except OSError as exc:         # the Python package is there but its native library is not
         raise IosgError(f"the {what} driver needs {package}, which is not installed ({exc})",
-                        source=f"{what} driver", fix=f"pip install 'iosg[{extra}]'") from exc
+                        source=f"{what} driver", fix=install_hint(extra, package)) from exc
+
+
+def require_poses(context: DriverContext, what: str) -> None:
+    """A real arm needs the calibration's home pose (out of the camera's view) and drop pose."""
+    poses = getattr(getattr(context, "calibration", None), "poses", None)
+    missing = [name for name in ("home", "drop") if poses is None or getattr(poses, name) is None]
+    if missing:
+        source = getattr(context.calibration, "source", "--calibration")
+        raise IosgError(f"the {what} driver needs poses.{' and poses.'.join(missing)} in the calibration",
+                        source=source, field="poses",
+                        fix="add poses: {home: [x, y, z] (out of the camera's view), drop: [x, y, z] (beside the "
+                            "workspace, where objects that are not the target are put down)}")
 
 
 # -- orientation ------------------------------------------------------------------------------------
@@ -148,6 +166,9 @@ def _waypoints(command: RobotCommand, source: str) -> tuple[Waypoint, ...]:
     return command.waypoints
 
 
+HAND_JAW_TURN = math.pi / 2     # yaw of the Franka Hand's x axis relative to its finger axis (y)
+
+
 class FrankaRobot:
     """A Franka Emika (Panda / FR3) arm with the Franka Hand, through franky (pip package franky-control).
 
@@ -160,6 +181,7 @@ class FrankaRobot:
     def __init__(self, context: DriverContext, host: str, speed: float = 0.1, grasp_force: float = 20.0,
                  gripper_width: float = 0.08, gripper_speed: float = 0.05):
         self._franky = franky = require_extra("franky", "franka", "franky-control", "franka robot")
+        require_poses(context, "franka robot")
         self.context = context
         self.speed = float(speed)
         self.grasp_force = float(grasp_force)
@@ -215,8 +237,9 @@ class FrankaRobot:
     def _move(self, waypoint: Waypoint) -> None:
         franky = self._franky
         self._robot.relative_dynamics_factor = self.speed * (SLOW if waypoint.speed == "slow" else 1.0)
+        # the Franka Hand's fingers slide along the flange's y axis: turn it a quarter so they close along yaw
         pose = franky.Affine(np.asarray(waypoint.position, dtype=float),
-                             np.asarray(top_down_quaternion(fold_yaw(waypoint.yaw)), dtype=float))
+                             np.asarray(top_down_quaternion(fold_yaw(waypoint.yaw + HAND_JAW_TURN)), dtype=float))
         self._robot.move(franky.CartesianMotion(pose))
 
 
@@ -237,6 +260,7 @@ class URRobot:
         modules = [require_extra(name, "ur", "ur-rtde", "ur robot")
                    for name in ("rtde_control", "rtde_receive", "rtde_io")]
         rtde_control, rtde_receive, rtde_io = modules
+        require_poses(context, "ur robot")
         self.context = context
         self.speed = float(speed)
         self.acceleration = float(acceleration)

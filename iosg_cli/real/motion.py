@@ -52,10 +52,32 @@ def plan_command(action: Action, depth_hm: np.ndarray, cal: Calibration, index: 
     def robot(p):
         return (p[0] + off[0], p[1] + off[1], p[2] + table + off[2])
 
-    waypoints = tuple(Waypoint(robot(p), yaw, grip, speed) for p, grip, speed in path)
+    waypoints = [Waypoint(robot(p), yaw, grip, speed) for p, grip, speed in path]
+    if cal.poses.home is not None:                      # out of the camera's view before the next frame
+        waypoints.append(Waypoint(_tool(cal.poses.home, cal), yaw, "closed", "normal"))
     command = RobotCommand(action.primitive.value, robot((x, y, z)), yaw, direction, length, depth,
-                           over + table + off[2], waypoints, index)
+                           over + table + off[2], tuple(waypoints), index)
     check_command(command, cal, action)
+    return command
+
+
+def _tool(p, cal: Calibration) -> tuple[float, float, float]:
+    off = cal.tool.offset
+    return (p[0] + off[0], p[1] + off[1], p[2] + off[2])
+
+
+def plan_place(cal: Calibration, index: int, yaw: float = 0.0) -> RobotCommand:
+    """Put down an object that is not the target: to ``poses.drop``, open, then home. Without a drop pose the
+    command has no waypoints (the driver, or the operator, puts the object away)."""
+    drop = cal.poses.drop
+    if drop is None:
+        return RobotCommand("place", (math.nan,) * 3, yaw, (0.0, 0.0), 0.0, 0.0, math.nan, (), index)
+    waypoints = [Waypoint(_tool(drop, cal), yaw, "closed", "normal"), Waypoint(_tool(drop, cal), yaw, "open", "slow")]
+    if cal.poses.home is not None:
+        waypoints.append(Waypoint(_tool(cal.poses.home, cal), yaw, "open", "normal"))
+    command = RobotCommand("place", _tool(drop, cal), yaw, (0.0, 0.0), 0.0, 0.0, _tool(drop, cal)[2],
+                           tuple(waypoints), index)
+    check_command(command, cal)
     return command
 
 
@@ -74,7 +96,7 @@ def check_command(command: RobotCommand, cal: Calibration, action: Action | None
     check_finite([*command.position, command.yaw, *command.direction, command.length, command.free_height],
                  f"{what}: the command")
     sx, sy = command.position[0] - off[0], command.position[1] - off[1]
-    if not cal.workspace.contains_xy(sx, sy, margin=1e-9):
+    if command.kind != "place" and not cal.workspace.contains_xy(sx, sy, margin=1e-9):
         raise UnsafeAction(f"{what} starts at x {sx:.3f}, y {sy:.3f}, outside the workspace", source=cal.source,
                            field="workspace", fix="the action was not sent; check the workspace in the calibration")
     for k, w in enumerate(command.waypoints):
@@ -88,4 +110,4 @@ def check_command(command: RobotCommand, cal: Calibration, action: Action | None
                                        "reach there")
 
 
-__all__ = ["plan_command", "check_command"]
+__all__ = ["plan_command", "plan_place", "check_command"]

@@ -3,7 +3,8 @@
 Layout of ``--record DIR`` (each file written whole, ``steps.jsonl`` one line per motion, flushed as it goes,
 so the record stays readable whatever stops the run)::
 
-    run.json              settings, status (running | finished | failed | interrupted), outcome, message
+    run.json              settings, status (running | finished | failed | stopped | interrupted), outcome,
+                          message, the last command sent
     calibration.yaml      the calibration used
     camera.json           the intrinsics used {width, height, fx, fy, cx, cy}
     reference.npz         the reference view: rgb (uint8), depth (float32), mask (bool); reference.png to look at

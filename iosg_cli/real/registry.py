@@ -41,6 +41,8 @@ def create_driver(registry: PluginRegistry, name: str, context, options: dict):
         return factory(context, **options)
     except IosgError:
         raise
-    except TypeError as exc:
-        raise IosgError(f"{registry.kind} {name!r}: {exc}", source=f"--{registry.kind}-opt",
-                        fix="check the option names and values") from None
+    except (TypeError, ValueError) as exc:       # e.g. int("abc") of a port given as text
+        given = ", ".join(f"{k}={v!r}" for k, v in options.items()) or "no options"
+        raise IosgError(f"{registry.kind} {name!r} could not start with {given}: {type(exc).__name__}: {exc}",
+                        source=f"--{registry.kind}-opt", fix="check the option values (numbers where numbers are "
+                        "expected)") from exc

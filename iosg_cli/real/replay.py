@@ -79,6 +79,7 @@ class DryRunRobot:
     def __init__(self, context: DriverContext, answers: str | None = None):
         self.say, self.ask = context.say, context.ask
         self.replies: list[RobotReply] | None = None
+        self.expected: list[dict | None] = []
         self.grasp_answers: list[str] | None = None
         if answers:
             self._script(str(answers))
@@ -87,8 +88,9 @@ class DryRunRobot:
     def _script(self, answers: str) -> None:
         path = Path(answers).expanduser()
         if path.is_dir():
-            self.replies = [RobotReply(**{k: s["reply"][k] for k in ("held", "held_target", "detail")})
-                            for s in read_steps(path) if "reply" in s]
+            steps = [s for s in read_steps(path) if s.get("reply")]
+            self.replies = [RobotReply(**{k: s["reply"][k] for k in ("held", "held_target", "detail")}) for s in steps]
+            self.expected = [s.get("command") for s in steps]
             return
         items = path.read_text(encoding="utf-8").split() if path.is_file() else answers.split(",")
         items = [a.strip().lower() for a in items if a.strip()]
@@ -100,6 +102,9 @@ class DryRunRobot:
 
     def execute(self, command: RobotCommand) -> RobotReply:
         self.sent.append(command)
+        if command.kind == "place":
+            self.say(f"dry-run place {command.index}: put the held object down outside the workspace")
+            return RobotReply(False, False, {"dry_run": True})
         x, y, z = command.position
         self.say(f"dry-run {command.kind} {command.index}: x {x:.3f} y {y:.3f} z {z:.3f} m, yaw "
                  f"{command.yaw:.3f} rad" + (f", {command.length:.2f} m along ({command.direction[0]:.2f}, "
@@ -108,6 +113,12 @@ class DryRunRobot:
             if not self.replies:
                 raise RobotError("the recorded replies ran out", source="robot dry-run",
                                  fix="the replayed run sent more motions than the recorded one")
+            expected = self.expected.pop(0)
+            if expected is not None and expected != command.to_dict():
+                raise RobotError(f"the replay diverged at motion {command.index}: its command differs from the "
+                                 "recorded one", source="robot dry-run",
+                                 fix="replay with the recorded run's settings (run.json: policy, policy_options, "
+                                     "similarity, segmenter, seed, max_motions)")
             return self.replies.pop(0)
         if command.kind != "grasp":
             return RobotReply(False, False, {"dry_run": True})

@@ -147,9 +147,9 @@ def run_real(camera: Camera, robot: Robot, calibration: Calibration, reference: 
     from iosg_cli.tasks.task import SearchAndGraspTask
 
     started = time.perf_counter()
-    picture = reference_picture(reference)
     env = None
     try:
+        picture = reference_picture(reference)
         policy = make_run_policy(config)
         env = RealEnv(camera, robot, calibration, reference, picture, RealEnvConfig(config.target_threshold),
                       confirm, recorder)
@@ -166,7 +166,7 @@ def run_real(camera: Camera, robot: Robot, calibration: Calibration, reference: 
             log = env.frame_log
             latest.clear()
             latest.update(frame=log.frame, depth_repair=log.depth_repair, capture_s=log.capture_s,
-                          perceive_s=time.perf_counter() - t0)
+                          prepare_s=log.prepare_s, perceive_s=time.perf_counter() - t0)
             return obs
 
         steps: list[dict] = []
@@ -180,7 +180,8 @@ def run_real(camera: Camera, robot: Robot, calibration: Calibration, reference: 
 
         def step_record(t) -> None:
             log, seen = env.motion_log, timed.seen
-            timings = {k: round(float(seen.get(k, 0.0)), 4) for k in ("capture_s", "perceive_s", "decide_s")}
+            timings = {k: round(float(seen.get(k, 0.0)), 4)
+                       for k in ("capture_s", "prepare_s", "perceive_s", "decide_s")}
             timings["execute_s"] = round(log.execute_s, 4)
             record = {"index": t.index, "frame": seen.get("frame"), "action": t.action.to_dict(),
                       "command": log.command.to_dict() if log.command else None,
@@ -188,6 +189,9 @@ def run_real(camera: Camera, robot: Robot, calibration: Calibration, reference: 
                       "held_target": bool(t.result.grasped_target), "held_target_from": log.held_target_from,
                       "decision": dict(t.info), "depth_repair": seen.get("depth_repair"), "timings": timings,
                       "done": t.done, "success": t.success}
+            if log.place is not None:
+                record["place"] = {"command": log.place.to_dict(),
+                                   "reply": log.place_reply.to_dict() if log.place_reply else None}
             steps.append(record)
             if recorder is not None:
                 recorder.step(record)
@@ -201,7 +205,7 @@ def run_real(camera: Camera, robot: Robot, calibration: Calibration, reference: 
         result = RunResult(episode.success, episode.motions, episode.reason, steps, time.perf_counter() - started)
         if recorder is not None:
             recorder.status("finished", outcome={k: v for k, v in result.to_dict().items() if k != "steps"})
-        robot.stop()
+        _safe_stop(robot)
         return result
     except BaseException as exc:
         _safe_stop(robot)
@@ -210,7 +214,10 @@ def run_real(camera: Camera, robot: Robot, calibration: Calibration, reference: 
                 "stopped" if isinstance(exc, OperatorStop) else "failed")
             kind = ("unsafe action" if isinstance(exc, UnsafeAction) else "driver fault"
                     if isinstance(exc, DriverError) else type(exc).__name__)
-            recorder.status(status, message=str(exc) or type(exc).__name__, fault=kind)
+            pending = env.motion_log.command if env is not None else None
+            recorder.status(status, message=str(exc) or type(exc).__name__, fault=kind,
+                            motions_done=env.motions if env is not None else 0,
+                            last_command=pending.to_dict() if pending is not None else None)
         raise
     finally:
         if recorder is not None:

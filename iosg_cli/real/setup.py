@@ -31,6 +31,32 @@ def open_robot(name: str, options: dict, context: DriverContext):
     return create_driver(ROBOTS, name, context, options)
 
 
+def check_real_perception(segmenter: str, similarity: str) -> None:
+    """Refuse backends that need simulator ground truth (the oracles): a real camera has none."""
+    from iosg_cli.perception import SEGMENTERS, SIMILARITY
+    from iosg_cli.perception.segmenters import OracleSegmenter
+    from iosg_cli.perception.similarity import OracleSimilarity
+
+    for registry, name, oracle, option in ((SEGMENTERS, segmenter, OracleSegmenter, "--segmenter"),
+                                           (SIMILARITY, similarity, OracleSimilarity, "--similarity")):
+        if registry.get(name) is oracle:
+            raise IosgError(f"{registry.kind} {name!r} needs the simulator's ground truth", source=option,
+                            fix="use depth (segmenter) and tsn or color-hist (similarity) with run-real")
+
+
+def close_drivers(*drivers) -> None:
+    """Stop and close drivers that are open, never raising (setting up the run failed)."""
+    for driver in drivers:
+        if driver is None:
+            continue
+        for step in (getattr(driver, "stop", None), driver.close):
+            try:
+                if step is not None:
+                    step()
+            except Exception:
+                pass
+
+
 def policy_options(policy: str, model: str | None, tau: float | None, device: str, avoid_failed: bool) -> dict:
     """The options a policy takes (``--model``, ``--tau``, ... only for learned policies), checked and resolved."""
     from iosg_cli.policy import POLICIES
@@ -50,4 +76,5 @@ def policy_options(policy: str, model: str | None, tau: float | None, device: st
     return {"model": str(folder), "tau": tau, "device": device, "avoid_failed": avoid_failed}
 
 
-__all__ = ["resolve_calibration", "open_camera", "open_robot", "policy_options"]
+__all__ = ["resolve_calibration", "open_camera", "open_robot", "policy_options", "check_real_perception",
+           "close_drivers"]

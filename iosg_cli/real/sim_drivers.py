@@ -21,17 +21,17 @@ _KEY = "sim-world"
 class SimWorld:
     """A simulated tabletop loaded with one scene, settled with ``seed``'s noise."""
 
-    def __init__(self, scene: str, seed: int = 0):
+    def __init__(self, scene: str, seed: int = 0, motion=None):
         from iosg_cli.scene.loader import load_scene
         from iosg_cli.scene.shipped import scene_files
-        from iosg_cli.sim.env import TabletopEnv
+        from iosg_cli.sim.env import SimConfig, TabletopEnv
 
         files = scene_files([str(scene)])
         if len(files) != 1:
             raise IosgError(f"scene {scene!r} names {len(files)} scene files", source="--camera-opt scene",
                             fix="give one scene file or one shipped scene name such as coordination-01")
         self.scene = load_scene(files[0])
-        self.env = TabletopEnv()
+        self.env = TabletopEnv(SimConfig(primitives=motion) if motion is not None else None)
         self.env.reset(self.scene, int(seed))
         report = self.env.load_report
         if report is not None and not report.valid:
@@ -53,7 +53,8 @@ def sim_world(context: DriverContext, scene: str | None, seed: int) -> SimWorld:
         if not scene:
             raise IosgError("the sim drivers need a scene", source="--camera-opt",
                             fix="add --camera-opt scene=coordination-01 (a scene file or shipped name)")
-        world = context.shared[_KEY] = SimWorld(scene, seed)
+        motion = getattr(context.calibration, "motion", None)        # the primitives the commands are planned with
+        world = context.shared[_KEY] = SimWorld(scene, seed, motion)
     return world
 
 
@@ -99,6 +100,8 @@ class SimRobot:
         if cal is None:
             raise RobotError("the sim robot needs the run's calibration", source="robot sim",
                              fix="create it through run-real or give DriverContext(calibration=...)")
+        if command.kind == "place":           # the simulator took the held object away after the grasp
+            return RobotReply(False, False, {"placed": True})
         env, m, off, table = self.world.env, cal.motion, cal.tool.offset, cal.table_height
         x, y, z = (command.position[0] - off[0], command.position[1] - off[1], command.position[2] - off[2] - table)
         yaw = command.yaw - cal.tool.yaw_offset

@@ -50,6 +50,19 @@ def _excerpt(data: bytes | str) -> str:
     return repr(text[:EXCERPT]) + (" ..." if len(text) > EXCERPT else "")
 
 
+def _option(value, kind, name: str, what: str, lo: float, hi: float):
+    """A numeric option, checked: ``kind(value)`` within [lo, hi]."""
+    from iosg_cli.errors import IosgError
+
+    try:
+        number = kind(value)
+    except (TypeError, ValueError):
+        number = None
+    if number is None or isinstance(value, bool) or not lo <= number <= hi:
+        raise IosgError(f"{name}={value!r} is not {what}", source="--robot-opt", fix=f"give {name}= {what}")
+    return number
+
+
 class TcpJsonRobot:
     """A robot behind a controller that speaks the tcp-json protocol (see the module docstring)."""
 
@@ -59,9 +72,9 @@ class TcpJsonRobot:
                  connect_timeout: float = 5.0):
         self.context = context
         self.host = str(host)
-        self.port = int(port)
-        self.timeout = float(timeout)
-        self.connect_timeout = float(connect_timeout)
+        self.port = _option(port, int, "port", "a port number from 1 to 65535", 1, 65535)
+        self.timeout = _option(timeout, float, "timeout", "seconds, more than 0", 1e-3, 1e6)
+        self.connect_timeout = _option(connect_timeout, float, "connect_timeout", "seconds, more than 0", 1e-3, 1e6)
         self.source = f"robot tcp-json {self.host}:{self.port}"
         self.controller: dict = {}          # the controller's hello answer
         self._sock: socket.socket | None = None
@@ -74,9 +87,9 @@ class TcpJsonRobot:
 
     def execute(self, command: RobotCommand) -> RobotReply:
         """Send one primitive and wait for the controller's reply."""
-        if command.kind not in ("push", "grasp"):
+        if command.kind not in ("push", "grasp", "place"):
             raise RobotError(f"unknown primitive kind {command.kind!r}", source=self.source,
-                             fix="this is a bug in iosg: only push and grasp are sent")
+                             fix="this is a bug in iosg: only push, grasp and place are sent")
         what = f"{command.kind} #{command.index}"
         self._require_connection(what)
         message_id = self._take_id()

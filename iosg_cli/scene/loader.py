@@ -11,7 +11,7 @@ from typing import Any
 
 import yaml
 
-from iosg_cli.errors import SceneError
+from iosg_cli.errors import IosgError, SceneError
 from iosg_cli.scene.colors import parse_color
 from iosg_cli.scene.schema import TASKS, GeneratorSpec, JitterSpec, ObjectSpec, ReferenceSpec, Scene
 from iosg_cli.sim.camera import CameraSpec
@@ -25,7 +25,7 @@ SCENE_SUFFIXES = (".yaml", ".yml")
 class YamlSection:
     """Reads one mapping of the YAML, tracking the dotted field path for errors (of type ``error_type``)."""
 
-    error_type: type[SceneError] = SceneError
+    error_type: type[IosgError] = SceneError
 
     def __init__(self, data: Any, path: str, source: str, allowed: tuple[str, ...]):
         self.source, self.path = source, path

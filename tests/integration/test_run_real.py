@@ -25,8 +25,11 @@ def iosg(*args, cwd=None):
 
 
 def popen(*args):
+    # Ctrl-C as a user sends it: SIGINT with its default handling (test workers may run with SIGINT ignored,
+    # which a child would inherit)
     return subprocess.Popen([sys.executable, "-m", "iosg_cli", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
 def steps_of(record):
@@ -54,7 +57,7 @@ def test_sim_run_completes_a_shipped_scene_through_the_hardware_path(sim_run):
     for k, step in enumerate(steps):
         assert step["index"] == k and step["frame"] == k
         assert step["command"]["kind"] == step["action"]["primitive"] and len(step["command"]["waypoints"]) >= 3
-        assert set(step["timings"]) == {"capture_s", "perceive_s", "decide_s", "execute_s"}
+        assert set(step["timings"]) == {"capture_s", "prepare_s", "perceive_s", "decide_s", "execute_s"}
         assert step["timings"]["execute_s"] > 0 and step["timings"]["decide_s"] > 0
     last = steps[-1]
     assert last["action"]["primitive"] == "grasp" and last["reply"]["held"] and last["held_target"]
@@ -75,7 +78,7 @@ def test_replay_with_dry_run_reproduces_the_decisions_bit_for_bit(sim_run, tmp_p
     assert res.returncode == 0, res.stderr
     replay = json.loads(out.read_text())
     assert replay["success"] == report["success"] and replay["motions"] == report["motions"]
-    for key in ("action", "command", "decision", "reply", "held_target"):
+    for key in ("action", "command", "decision", "depth_repair", "held_target"):
         assert [s[key] for s in replay["steps"]] == [s[key] for s in report["steps"]], key
     assert res.stdout.count("dry-run ") == report["motions"]       # the dry-run robot printed each command
 
@@ -214,6 +217,8 @@ def test_out_of_workspace_actions_never_reach_the_robot():
         env.reset()
         with pytest.raises(UnsafeAction, match="limits.x|outside the limits"):
             env.step(Action(Primitive.PUSH, 0, 112, 223))     # 10 cm towards +x from the far edge
+        with pytest.raises(UnsafeAction, match="limits.y|outside the limits"):
+            env.step(Action(Primitive.PUSH, 12, 3, 100))       # 10 cm towards -y from the near edge
         with pytest.raises(UnsafeAction, match="outside"):
             env.step(Action(Primitive.GRASP, 0, 400, 10))
         assert robot.sent == []
@@ -251,13 +256,19 @@ def test_the_operator_declining_a_motion_stops_the_run(tmp_path):
      "ur"),
 ])
 def test_a_missing_hardware_extra_names_the_pip_install(tmp_path, camera, robot, extra):
+    # the hardware libraries made unimportable (whether or not they are installed here)
+    stubs = tmp_path / "stubs"
+    stubs.mkdir()
+    for module in ("pyrealsense2", "franky", "rtde_control", "rtde_receive", "rtde_io"):
+        (stubs / f"{module}.py").write_text(f"raise ImportError('No module named {module}')\n")
     cal = tmp_path / "cal.yaml"
     assert iosg("calibrate", "sim", "--out", str(cal)).returncode == 0
     ref = tmp_path / "ref.png"
     cv2.imwrite(str(ref), np.full((40, 40, 3), 200, np.uint8))
-    res = iosg("run-real", "--reference", str(ref), *camera, *robot, "--calibration", str(cal),
-               "--policy", "random")
-    assert res.returncode == 2 and f"pip install 'iosg[{extra}]'" in res.stderr and "Traceback" not in res.stderr
+    res = subprocess.run([sys.executable, "-m", "iosg_cli", "run-real", "--reference", str(ref), *camera, *robot,
+                          "--calibration", str(cal), "--policy", "random"], capture_output=True, text=True,
+                         env={**os.environ, "PYTHONPATH": str(stubs)})
+    assert res.returncode == 2 and f"pip install -e '.[{extra}]'" in res.stderr and "Traceback" not in res.stderr
 
 
 @pytest.mark.parametrize("args, words", [
@@ -265,6 +276,10 @@ def test_a_missing_hardware_extra_names_the_pip_install(tmp_path, camera, robot,
     (["--robot", "dry-run", "--robot-opt", "colour=red"], "has no option 'colour'"),
     (["--robot", "dry-run", "--robot-opt", "answers"], "is not key=value"),
     (["--robot", "dry-run", "--policy", "heuristic"], "privileged"),
+    (["--robot", "dry-run", "--segmenter", "oracle"], "needs the simulator's ground truth"),
+    (["--robot", "dry-run", "--similarity", "oracle"], "needs the simulator's ground truth"),
+    (["--robot", "tcp-json", "--robot-opt", "port=abc"], "port='abc' is not a port number"),
+    (["--robot", "tcp-json", "--robot-opt", "timeout=-1"], "timeout=-1 is not seconds"),
 ])
 def test_bad_driver_choices_get_one_clear_message(args, words):
     res = iosg("run-real", "--camera", "sim", "--camera-opt", f"scene={SCENE}", *args)
@@ -360,3 +375,102 @@ def test_help_of_the_new_commands():
                 ["calibrate", "table", "--help"], ["calibrate", "sim", "--help"]):
         res = iosg(*cmd)
         assert res.returncode == 0 and "Usage" in res.stdout, cmd
+
+
+def test_a_diverging_replay_is_detected(sim_run, tmp_path):
+    record, _, _ = sim_run
+    res = iosg("run-real", "--reference", str(record / "reference.npz"), "--camera", "replay", "--camera-opt",
+               f"path={record}", "--robot", "dry-run", "--robot-opt", f"answers={record}", "--policy", "random")
+    assert res.returncode == 2 and "the replay diverged at motion 0" in res.stderr
+
+
+def test_outputs_never_replace_the_replayed_record(sim_run, tmp_path):
+    record = tmp_path / "rec"
+    shutil.copytree(sim_run[0], record)
+    before = (record / "run.json").read_bytes()
+    res = iosg("run-real", "--reference", str(record / "reference.npz"), "--camera", "replay", "--camera-opt",
+               f"path={record}", "--robot", "dry-run", "--robot-opt", f"answers={record}",
+               "--out", str(record / "run.json"))
+    assert res.returncode == 2 and "replace the input" in res.stderr
+    assert (record / "run.json").read_bytes() == before
+
+
+def _one_motion(tmp_path, name, calibration, scene="coordination-01", answers="n"):
+    """One random motion on the sim camera with the sim robot: its record."""
+    from iosg_cli.real.drivers import DriverContext
+    from iosg_cli.real.record import RunRecorder
+    from iosg_cli.real.run import RunConfig, run_real
+    from iosg_cli.real.sim_drivers import SimCamera, SimRobot
+
+    context = DriverContext(calibration=calibration, say=lambda text: None)
+    camera, robot = SimCamera(context, scene=scene), SimRobot(context)
+    run_real(camera, robot, calibration, camera.reference_view(),
+             RunConfig(policy="random", similarity="color-hist", max_motions=1, seed=3),
+             recorder=RunRecorder(tmp_path / name, {}))
+    return tmp_path / name
+
+
+def test_tool_offset_and_yaw_offset_reach_the_same_place(tmp_path):
+    """A tool offset and a jaw yaw offset change the commands, not where the fingers go: the sim robot, which
+    undoes them as a real arm's TCP would, leaves the scene as without them."""
+    from dataclasses import replace
+
+    from iosg_cli.real.calibration import ToolConfig, sim_calibration
+
+    plain = _one_motion(tmp_path, "plain", sim_calibration())
+    shifted = _one_motion(tmp_path, "shifted", replace(sim_calibration(),
+                                                       tool=ToolConfig((0.01, -0.02, 0.1034), 0.5)))
+    a, b = steps_of(plain)[0], steps_of(shifted)[0]
+    assert a["action"] == b["action"]
+    np.testing.assert_allclose(np.array(b["command"]["position"]) - a["command"]["position"], [0.01, -0.02, 0.1034],
+                               atol=1e-9)
+    assert abs((b["command"]["yaw"] - a["command"]["yaw"] - 0.5 + np.pi) % (2 * np.pi) - np.pi) < 1e-9
+    assert a["reply"]["held"] == b["reply"]["held"] and a["reply"]["detail"]["sim_steps"] == b["reply"]["detail"][
+        "sim_steps"]
+    # the same motion; contacts may still differ by rounding (1e-17 m), so compare the scenes after it loosely
+    after_a, after_b = np.load(plain / "frames" / "000001_depth.npy"), np.load(shifted / "frames" / "000001_depth.npy")
+    assert (np.abs(after_a - after_b) > 0.002).mean() < 0.01
+
+
+def test_home_and_drop_poses_end_every_command_and_a_wrong_object_is_put_down(tmp_path):
+    from dataclasses import replace
+
+    from iosg_cli.real.calibration import Poses, sim_calibration
+    from iosg_cli.real.drivers import DriverContext, RobotReply
+    from iosg_cli.real.env import RealEnv
+    from iosg_cli.real.sim_drivers import SimCamera
+    from iosg_cli.types import Action, Primitive
+
+    class Recording:
+        name = "recording"
+
+        def __init__(self):
+            self.sent = []
+
+        def execute(self, command):
+            self.sent.append(command)
+            return RobotReply(command.kind == "grasp", None, {})
+
+        def stop(self):
+            pass
+
+        def close(self):
+            pass
+
+    home, drop = (0.30, 0.30, 0.30), (0.70, 0.30, 0.05)
+    cal = sim_calibration()
+    cal = replace(cal, poses=Poses(home, drop))
+    camera, robot = SimCamera(DriverContext(calibration=cal), scene=SCENE), Recording()
+    env = RealEnv(camera, robot, cal, camera.reference_view())
+    try:
+        obs = env.reset()
+        obs.similarity = np.zeros_like(obs.heightmaps.depth)        # nothing looks like the target
+        result = env.step(Action(Primitive.GRASP, 0, 112, 112))
+    finally:
+        env.close()
+    assert result.grasped == "object" and not result.grasped_target and env.motion_log.held_target_from.startswith(
+        "similarity 0.000")
+    grasp, place = robot.sent
+    assert grasp.kind == "grasp" and grasp.waypoints[-1].position == home
+    assert place.kind == "place" and [w.gripper for w in place.waypoints] == ["closed", "open", "open"]
+    assert place.waypoints[1].position == drop and place.waypoints[-1].position == home

@@ -8,12 +8,28 @@ import types
 
 import numpy as np
 import pytest
+from dataclasses import replace
 
 from iosg_cli.errors import IosgError
 from iosg_cli.real import hardware
 from iosg_cli.real.drivers import CameraError, DriverContext, RobotCommand, RobotError, Waypoint
 from iosg_cli.real.hardware import (FrankaRobot, RealSenseCamera, URRobot, fold_yaw, require_extra,
                                     top_down_matrix, top_down_quaternion, top_down_rotvec)
+
+
+def _arm_context() -> DriverContext:
+    """A context whose calibration has the home and drop poses real arms need."""
+    from iosg_cli.real.calibration import Poses, sim_calibration
+
+    return DriverContext(calibration=replace(sim_calibration(), poses=Poses((0.3, 0.35, 0.3), (0.5, 0.3, 0.1))))
+
+
+def test_arms_need_home_and_drop_poses(monkeypatch):
+    from iosg_cli.real.calibration import sim_calibration
+
+    monkeypatch.setitem(sys.modules, "franky", _fake_franky([], 0.0))
+    with pytest.raises(IosgError, match="poses.home and poses.drop"):
+        FrankaRobot(DriverContext(calibration=sim_calibration()), host="172.16.0.2")
 
 
 @pytest.mark.parametrize("make, modules, extra", [
@@ -26,7 +42,7 @@ def test_missing_library_names_the_extra(monkeypatch, make, modules, extra):
         monkeypatch.setitem(sys.modules, module, None)        # makes the import fail even if installed
     with pytest.raises(IosgError) as caught:
         make()
-    assert f"pip install 'iosg[{extra}]'" in str(caught.value)
+    assert f"pip install -e '.[{extra}]'" in str(caught.value)
     assert "which is not installed" in caught.value.message
 
 
@@ -36,7 +52,7 @@ def test_missing_native_library(monkeypatch):
     monkeypatch.setattr(hardware.importlib, "import_module", fail)
     with pytest.raises(IosgError, match="libusb") as caught:
         require_extra("pyrealsense2", "realsense", "pyrealsense2", "realsense camera")
-    assert caught.value.fix == "pip install 'iosg[realsense]'"
+    assert caught.value.fix == "pip install pyrealsense2 (or, in the iosg checkout: pip install -e '.[realsense]')"
 
 
 def _quaternion_matrix(x, y, z, w) -> np.ndarray:
@@ -130,7 +146,7 @@ def _fake_franky(log: list, width: float, fail_move: bool = False) -> types.Modu
 def test_franka_executes_waypoints(monkeypatch, width, held):
     log: list = []
     monkeypatch.setitem(sys.modules, "franky", _fake_franky(log, width))
-    robot = FrankaRobot(DriverContext(), host="172.16.0.2", speed=0.2, grasp_force=30.0)
+    robot = FrankaRobot(_arm_context(), host="172.16.0.2", speed=0.2, grasp_force=30.0)
     reply = robot.execute(_grasp())
     robot.stop()
     assert reply.held is held and reply.held_target is None and reply.detail["gripper_width"] == width
@@ -139,13 +155,14 @@ def test_franka_executes_waypoints(monkeypatch, width, held):
     moves = [entry for entry in log if entry[0] == "move"]
     assert [m[1] for m in moves] == [(0.5, 0.0, 0.3), (0.5, 0.0, 0.02), (0.5, 0.0, 0.3)]
     assert [m[3] for m in moves] == pytest.approx([0.2, 0.1, 0.2])
-    assert moves[0][2] == pytest.approx(top_down_quaternion(0.4))
+    # the Franka Hand's fingers slide along the flange's y axis: the flange turns a quarter more than the jaws' yaw
+    assert moves[0][2] == pytest.approx(top_down_quaternion(fold_yaw(0.4 + math.pi / 2)))
     assert log[1] == ("gripper", 0.08) and log[4] == ("grasp", 30.0, 0.08)
 
 
 def test_franka_error_becomes_robot_error(monkeypatch):
     monkeypatch.setitem(sys.modules, "franky", _fake_franky([], 0.0, fail_move=True))
-    robot = FrankaRobot(DriverContext(), host="172.16.0.2")
+    robot = FrankaRobot(_arm_context(), host="172.16.0.2")
     with pytest.raises(RobotError, match="grasp #1 failed: libfranka: Move command aborted") as caught:
         robot.execute(_grasp())
     assert caught.value.source == "robot franka 172.16.0.2"
@@ -191,7 +208,7 @@ def _fake_rtde(monkeypatch, log: list, held_state: bool = True, move_ok: bool = 
 def test_ur_executes_waypoints_and_reads_held(monkeypatch):
     log: list = []
     _fake_rtde(monkeypatch, log)
-    robot = URRobot(DriverContext(), host="192.168.1.10", speed=0.2, gripper_output=1, held_input=17,
+    robot = URRobot(_arm_context(), host="192.168.1.10", speed=0.2, gripper_output=1, held_input=17,
                     gripper_wait=0.0)
     reply = robot.execute(_grasp())
     robot.stop()
@@ -207,7 +224,7 @@ def test_ur_executes_waypoints_and_reads_held(monkeypatch):
 def test_ur_without_held_input_says_it_cannot_tell(monkeypatch):
     log: list = []
     _fake_rtde(monkeypatch, log)
-    robot = URRobot(DriverContext(), host="192.168.1.10", gripper_wait=0.0)
+    robot = URRobot(_arm_context(), host="192.168.1.10", gripper_wait=0.0)
     assert robot.execute(_grasp()).to_dict() == {"held": False, "held_target": None,
                                                  "detail": {"held_unknown": True}}
     assert robot.execute(_push()).to_dict() == {"held": False, "held_target": None, "detail": {}}
@@ -215,7 +232,7 @@ def test_ur_without_held_input_says_it_cannot_tell(monkeypatch):
 
 def test_ur_failed_move(monkeypatch):
     _fake_rtde(monkeypatch, [], move_ok=False)
-    robot = URRobot(DriverContext(), host="192.168.1.10", gripper_wait=0.0)
+    robot = URRobot(_arm_context(), host="192.168.1.10", gripper_wait=0.0)
     with pytest.raises(RobotError, match=r"push #0: moveL to \[0.4, 0.1, 0.3,"):
         robot.execute(_push())
 

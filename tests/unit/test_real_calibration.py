@@ -89,3 +89,15 @@ def test_quaternion_matrix_is_a_rotation_about_its_axis():
     q = [0.0, 0.0, math.sin(angle / 2), math.cos(angle / 2)]
     np.testing.assert_allclose(quaternion_matrix(q), [[math.cos(angle), -math.sin(angle), 0],
                                                       [math.sin(angle), math.cos(angle), 0], [0, 0, 1]], atol=1e-12)
+
+
+def test_poses_must_lie_inside_the_limits(tmp_path):
+    data = _valid()
+    data["poses"] = {"home": [0.3, 0.3, 0.3], "drop": [0.5, 0.9, 0.1]}
+    with pytest.raises(CalibrationError) as err:
+        load_calibration(_write(tmp_path, data))
+    assert err.value.field == "poses.drop" and "outside the limits" in str(err.value)
+    data["poses"]["drop"] = [0.5, 0.3, 0.1]
+    cal = load_calibration(_write(tmp_path, data, "ok.yaml"))
+    assert cal.poses.home == (0.3, 0.3, 0.3) and cal.poses.drop == (0.5, 0.3, 0.1)
+    assert load_calibration(_write(tmp_path, dump_calibration(cal), "again.yaml")).poses == cal.poses

@@ -71,3 +71,8 @@ def test_world_to_image_inverts_depth_to_points():
     np.testing.assert_allclose(uv[:, 0], u, atol=2e-3)
     np.testing.assert_allclose(uv[:, 1], v, atol=2e-3)
     np.testing.assert_allclose(z, depth.reshape(-1), atol=1e-5)
+
+
+def test_values_with_a_leading_zero_stay_text():
+    assert parse_options(["serial=017322070117", "path=0123", "port=0", "speed=0.5"], "--camera-opt") == {
+        "serial": "017322070117", "path": "0123", "port": 0, "speed": 0.5}
