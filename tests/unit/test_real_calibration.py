@@ -101,3 +101,13 @@ def test_poses_must_lie_inside_the_limits(tmp_path):
     cal = load_calibration(_write(tmp_path, data, "ok.yaml"))
     assert cal.poses.home == (0.3, 0.3, 0.3) and cal.poses.drop == (0.5, 0.3, 0.1)
     assert load_calibration(_write(tmp_path, dump_calibration(cal), "again.yaml")).poses == cal.poses
+
+
+def test_the_readme_example_is_a_valid_calibration(tmp_path):
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    section = text[text.index("### Calibration\n"):]
+    start = section.index("```yaml\n") + len("```yaml\n")
+    cal = load_calibration(_write(tmp_path, section[start:section.index("```", start)]))
+    assert cal.poses.home is not None and cal.poses.drop is not None and cal.workspace.shape == (224, 224)
