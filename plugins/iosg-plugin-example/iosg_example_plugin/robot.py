@@ -15,9 +15,15 @@ class CommandLogRobot:
     name = "command-log"
 
     def __init__(self, context, path: str = "commands.jsonl"):
+        from iosg_cli.errors import IosgError
+
         self.path = Path(str(path))
         self.context = context
-        self.handle = self.path.open("a", encoding="utf-8")
+        try:
+            self.handle = self.path.open("x", encoding="utf-8")     # a new file: never written over
+        except FileExistsError:
+            raise IosgError(f"{self.path} exists", source="--robot-opt path",
+                            fix="give a new file for the command log") from None
 
     def execute(self, command):
         from iosg_cli.real.drivers import RobotReply
