@@ -10,6 +10,7 @@ so the record stays readable whatever stops the run)::
     reference.npz         the reference view: rgb (uint8), depth (float32), mask (bool); reference.png to look at
     frames/000000_rgb.png, frames/000000_depth.npy   every raw frame as captured (before depth repair)
     steps.jsonl           per motion: action, robot command, driver reply, decision, depth repair, timings
+    maps/000000.npz       the maps each decision saw: color and depth heightmaps, similarity (S)
     step_00.png ...       the observation with the chosen action drawn (the last one without)
 """
 
@@ -101,6 +102,15 @@ class RunRecorder:
 
     def picture(self, step: int, image: np.ndarray) -> None:
         write_png(self.folder / f"step_{step:02d}.png", image)
+
+    def maps(self, step: int, obs) -> None:
+        """The maps the policy saw at a step: colour and depth heightmaps and S (when computed)."""
+        arrays = {"color": obs.heightmaps.color, "depth": obs.heightmaps.depth}
+        if obs.similarity is not None:
+            arrays["similarity"] = np.asarray(obs.similarity, np.float32)
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **arrays)
+        atomic_write_bytes(self.folder / "maps" / f"{step:06d}.npz", buf.getvalue())
 
     def close(self) -> None:
         if not self._steps.closed:

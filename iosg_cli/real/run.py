@@ -175,6 +175,7 @@ def run_real(camera: Camera, robot: Robot, calibration: Calibration, reference: 
         def on_observation(k, obs, action):
             if recorder is not None:
                 recorder.picture(k, panel(obs, action, push_length))
+                recorder.maps(k, obs)
 
         timed = _Timed(policy, latest)
 

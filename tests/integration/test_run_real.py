@@ -64,6 +64,9 @@ def test_sim_run_completes_a_shipped_scene_through_the_hardware_path(sim_run):
     frames = sorted((record / "frames").iterdir())
     assert len(frames) == 2 * (report["motions"] + 1)          # every observation, the last one included
     assert len(list(record.glob("step_*.png"))) == report["motions"] + 1
+    maps = np.load(record / "maps" / "000000.npz")
+    assert maps["depth"].shape == (224, 224) and maps["color"].shape == (224, 224, 3)
+    assert maps["similarity"].shape == (224, 224) and maps["similarity"].max() > 0.5      # the target is seen
     for name in ("calibration.yaml", "camera.json", "reference.npz", "reference.png"):
         assert (record / name).is_file(), name
     assert "target grasped" in res.stdout
@@ -474,3 +477,13 @@ def test_home_and_drop_poses_end_every_command_and_a_wrong_object_is_put_down(tm
     assert grasp.kind == "grasp" and grasp.waypoints[-1].position == home
     assert place.kind == "place" and [w.gripper for w in place.waypoints] == ["closed", "open", "open"]
     assert place.waypoints[1].position == drop and place.waypoints[-1].position == home
+
+
+def test_confirm_asks_before_the_first_motion_and_a_no_stops_the_run(tmp_path):
+    record = tmp_path / "rec"
+    res = subprocess.run([sys.executable, "-m", "iosg_cli", "run-real", "--camera", "sim", "--camera-opt",
+                          f"scene={SCENE}", "--robot", "dry-run", "--robot-opt", "answers=t", "--confirm",
+                          "--record", str(record)], input="n\n", capture_output=True, text=True)
+    assert res.returncode == 1, res.stderr
+    assert "send " in res.stdout and "declined" in res.stderr and "dry-run " not in res.stdout
+    assert json.loads((record / "run.json").read_text())["status"] == "stopped"
