@@ -7,6 +7,7 @@ import json
 import os
 import shutil
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +18,7 @@ def _default_file_mode(path: Path) -> int:
     """The existing file's mode, else 0666 less the process umask."""
     if path.exists():
         return path.stat().st_mode & 0o7777
-    return 0o666 & ~current_umask()
+    return new_file_mode()
 
 
 def current_umask() -> int:
@@ -38,21 +39,47 @@ def _temporary_beside(path: Path, folder: Path) -> tuple[int, str]:
     return tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=".tmp")
 
 
-def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` through a temporary file and a rename."""
+def new_file_mode() -> int:
+    """The mode a plain open() gives a new file: 0666 less the umask."""
+    return 0o666 & ~current_umask()
+
+
+def new_folder_mode() -> int:
+    """The mode a plain mkdir() gives a new folder: 0777 less the umask."""
+    return 0o777 & ~current_umask()
+
+
+def give_ordinary_modes(folder: Path) -> None:
+    """Give ``folder`` and everything below it the modes of new files and folders (mkdtemp / safetensors: 0600)."""
+    folder = Path(folder)
+    os.chmod(folder, new_folder_mode())
+    for item in folder.rglob("*"):
+        if not item.is_symlink():
+            os.chmod(item, new_folder_mode() if item.is_dir() else new_file_mode())
+
+
+@contextmanager
+def atomic_writer(path: str | Path):
+    """A binary handle on a temporary file beside ``path``, renamed onto it (with a plain open()'s mode) on success."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = _temporary_beside(path, path.parent)
     try:
         with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
+            yield handle
         os.chmod(tmp, _default_file_mode(path))   # mkstemp makes 0600; give the mode a plain open() would
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
-    return path
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` through a temporary file and a rename."""
+    with atomic_writer(path) as handle:
+        handle.write(data)
+    return Path(path)
 
 
 def atomic_write_text(path: str | Path, text: str) -> Path:
@@ -179,8 +206,7 @@ def _check_output_file(path: Path, option: str) -> None:
     while not probe.exists():
         probe = probe.parent
     if not probe.is_dir():
-        raise IosgError(f"{probe} is a file, so {parent} cannot be created", source=option,
-                        fix="choose an output path whose folders can be created")
+        raise _blocked(probe, parent, path, option)
     # a real probe, named like the write's temporary file (so a name too long shows): as root, os.access says
     # yes even for /proc
     fd, tmp = _temporary_beside(path, probe)
@@ -190,9 +216,45 @@ def _check_output_file(path: Path, option: str) -> None:
         raise IosgError(f"{path} is not writable", source=option, fix="choose a writable output file")
 
 
+def _blocked(probe: Path, parent: Path, path: Path, option: str):
+    """The error for a file standing where a folder of the output path must be."""
+    from iosg_cli.errors import IosgError
+
+    what = (f"{probe} is a file, not a folder, so {path.name} cannot be created in it" if probe == parent
+            else f"{probe} is a file, so {parent} cannot be created")
+    return IosgError(what, source=option, fix=f"choose a {option} path whose folders can be created "
+                                              f"(not inside the file {probe.name})")
+
+
+def check_output_dir(path: str | Path, option: str) -> Path:
+    """Check, before any work starts, that ``path`` is or can become a folder this process can write in.
+
+    Creates nothing (a temporary probe file is removed). Raises a clear error naming the option and the fix.
+    """
+    from iosg_cli.errors import IosgError
+
+    path = Path(path).expanduser()
+    if path.exists() and not path.is_dir():
+        raise IosgError(f"{path} is a file, not a folder", source=option,
+                        fix=f"give a folder path for {option} (a new folder, or one this command made)")
+    probe = path.absolute()
+    while not probe.exists() and not probe.is_symlink():
+        probe = probe.parent
+    if not probe.is_dir():
+        raise _blocked(probe, path.absolute().parent, path, option)
+    try:
+        fd, tmp = tempfile.mkstemp(dir=probe, prefix=".iosg-probe-")
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as exc:
+        raise IosgError(f"cannot write in {probe} ({exc.strerror or exc})", source=option,
+                        fix=f"choose a writable location for {option}") from None
+    return path
+
+
 def check_replaceable_folder(out: Path, force: bool, is_previous, replace_what: str, previous_name: str,
-                             fix_new: str, detail: str = "") -> bool:
-    """Refuse an ``--out`` folder a command may not write; True when it replaces the command's own earlier output.
+                             fix_new: str, detail: str = "", option: str = "--out") -> bool:
+    """Refuse an output folder (``option``) a command may not write; True when it replaces its own earlier output.
 
     A new or empty folder is fine; a link or a file is refused; a non-empty folder needs ``force`` and
     ``is_previous(out)`` (made by the same command), since iosg never deletes what it did not write.
@@ -200,25 +262,82 @@ def check_replaceable_folder(out: Path, force: bool, is_previous, replace_what: 
     from iosg_cli.errors import IosgError
 
     if out.is_symlink():
-        raise IosgError(f"{out} is a link", source="--out", fix=fix_new)
+        raise IosgError(f"{out} is a link", source=option, fix=fix_new)
     if not out.exists():
+        check_output_dir(out, option)           # its folders can be made, and written in
+        _probe_temporary_folder(out, option)
         return False
     if not out.is_dir():
-        raise IosgError(f"{out} is a file, not a folder", source="--out", fix=fix_new)
+        raise IosgError(f"{out} is a file, not a folder", source=option, fix=fix_new)
+    check_output_dir(out.absolute().parent, option)   # the new folder is made beside it, then renamed
+    _probe_temporary_folder(out, option)
     if not any(out.iterdir()):
         return False
     if not force:
-        raise IosgError(f"{out} exists and is not empty", source="--out",
+        raise IosgError(f"{out} exists and is not empty", source=option,
                         fix=f"give a new folder, or add --force to replace a previous {replace_what}")
     if not is_previous(out):
         held = ", ".join(sorted(e.name for e in out.iterdir())[:5])
-        raise IosgError(f"{out} is not a previous {previous_name} (it holds {held}){detail}", source="--out",
+        raise IosgError(f"{out} is not a previous {previous_name} (it holds {held}){detail}", source=option,
                         fix=f"{fix_new}; iosg does not delete what it did not write")
     return True
 
 
+def missing_folders(path: str | Path) -> list[Path]:
+    """The folders above ``path`` that do not exist yet, deepest first (to remove them again after a failure)."""
+    folders = []
+    folder = Path(path).absolute().parent
+    while not folder.exists() and not folder.is_symlink():
+        folders.append(folder)
+        folder = folder.parent
+    return folders
+
+
+def remove_empty_folders(folders: list[Path]) -> None:
+    """Remove those of ``folders`` (deepest first) that exist and are empty; keep the rest."""
+    for folder in sorted(folders, key=lambda f: len(f.parts), reverse=True):
+        try:
+            folder.rmdir()
+        except OSError:
+            pass
+
+
+def discard_folder(tmp: Path, made: list[Path]) -> None:
+    """Remove a temporary folder of our own and the (now empty) folders made for it."""
+    shutil.rmtree(tmp, ignore_errors=True)
+    remove_empty_folders(made)
+
+
+def _probe_temporary_folder(out: Path, option: str) -> None:
+    """Make and remove a folder named like the longest temporary folder beside ``out`` (a name too long shows now)."""
+    from iosg_cli.errors import IosgError
+
+    probe = out.absolute().parent
+    while not probe.exists():
+        probe = probe.parent
+    try:
+        Path(tempfile.mkdtemp(dir=probe, prefix=f".{out.name}.previous-")).rmdir()
+    except OSError as exc:
+        fix = (f"choose a shorter folder name for {option}" if exc.errno == errno.ENAMETOOLONG
+               else f"choose a writable location for {option}")
+        raise IosgError(f"cannot write {out} ({exc.strerror or exc})", source=option, fix=fix) from None
+
+
+def new_folder_beside(out: Path, label: str) -> Path:
+    """A new temporary folder of our own beside ``out`` (with a plain mkdir()'s mode, not mkdtemp's 0700)."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.{label}-"))
+    os.chmod(tmp, new_folder_mode())
+    return tmp
+
+
 def move_folder_into_place(tmp: Path, out: Path, replace: bool) -> None:
-    """Rename a finished folder to ``out``; a previous output there goes only once the new one is in place."""
+    """Rename a finished folder to ``out``; a previous output there goes only once the new one is in place.
+
+    The folder keeps the mode of the folder it replaces (or of an empty one standing there).
+    """
+    if out.is_dir():
+        os.chmod(tmp, out.stat().st_mode & 0o7777)
     if not replace:
         if out.is_dir():
             out.rmdir()                         # empty (checked): rename needs the name free

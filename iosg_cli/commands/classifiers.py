@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Optional
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
 from iosg_cli.commands.ui import console, progress_bar
@@ -65,11 +66,12 @@ def train_classifiers_command(
     for col in ("variant", "train", "validation", "val AUC", "tau", "J", "val accuracy at tau", "seconds"):
         table.add_column(col)
     for variant, m in report["results"].items():
-        table.add_row(variant, str(m["train_samples"]), str(m["val_samples"]), f"{m['val_auc']:.3f}",
+        table.add_row(escape(variant), str(m["train_samples"]), str(m["val_samples"]), f"{m['val_auc']:.3f}",
                       f"{m['tau']:.3f}", f"{m['youden_j']:.3f}", f"{100 * m['val_accuracy_at_tau']:.1f} %",
                       f"{m['seconds']:.1f}")
     console.print(table)
-    console.print(f"wrote {out}/coordinator, {out}/gti-coordinator and {out}/metrics.json")
+    console.print(escape(f"wrote {out / 'coordinator'}, {out / 'gti-coordinator'} and {out / 'metrics.json'}"),
+                  highlight=False, soft_wrap=True)
 
 
 def eval_roc_command(
@@ -118,6 +120,6 @@ def eval_roc_command(
         atomic_write_json(json_out, {"data": str(data) if data else None, "scores": str(scores) if scores else None,
                                      "model": model, "variant": variant, "up_to_iteration": up_to_iteration,
                                      **summary})
-        console.print(f"wrote {out} and {json_out}")
+        console.print(escape(f"wrote {out} and {json_out}"), highlight=False, soft_wrap=True)
     else:
-        console.print(f"wrote {out}")
+        console.print(escape(f"wrote {out}"), highlight=False, soft_wrap=True)

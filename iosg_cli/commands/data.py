@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import List, Optional
 
 import typer
+from rich.markup import escape
 
 from iosg_cli.commands.ui import console, progress_bar
 
@@ -32,7 +33,9 @@ def gen_data_command(
 
     from iosg_cli.data.catalog import builtin_catalog, user_catalog
     from iosg_cli.data.gendata import GenDataConfig, generate
+    from iosg_cli.fileio import check_output_dir
 
+    check_output_dir(out, "--out")                  # a file there, or above it: said before any rendering
     catalog = [] if only_objects else builtin_catalog(random_urdfs, novel, patched)
     for folder in objects:
         catalog += user_catalog(folder, objects_split)
@@ -44,5 +47,6 @@ def gen_data_command(
         index = generate(out, catalog, cfg, workers, progress=lambda e: bar.advance(task))
     counts = Counter(e["split"] for e in index["objects"] if e.get("views"))
     skipped = [e["id"] for e in index["objects"] if not e.get("views")]
-    console.print(f"wrote {out}/index.json: " + ", ".join(f"{s} {n}" for s, n in sorted(counts.items())) +
-                  (f"; {len(skipped)} object(s) never visible enough: {', '.join(skipped[:5])}" if skipped else ""))
+    console.print(escape(f"wrote {out / 'index.json'}: " + ", ".join(f"{s} {n}" for s, n in sorted(counts.items())) +
+                         (f"; {len(skipped)} object(s) never visible enough: {', '.join(skipped[:5])}"
+                          if skipped else "")), highlight=False, soft_wrap=True)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
 from iosg_cli.commands.ui import console, fmt_num, fmt_rate, progress_bar
@@ -31,8 +32,10 @@ def train_dqn_command(
     from iosg_cli.models.device import check_device
     from iosg_cli.train.dqn import WINDOW, prepare_run, train_dqn
     from iosg_cli.errors import IosgError
+    from iosg_cli.fileio import check_output_dir
     from iosg_cli.train.dqn_config import check_config, load_config, with_oracle_warm_start
 
+    check_output_dir(run, "--run")               # a file there, or above it: said before any training
     check_device(device)
     if warm_start not in (None, "oracle"):
         raise IosgError(f"unknown warm start {warm_start!r}", source="--warm-start", fix="use --warm-start oracle")
@@ -50,15 +53,17 @@ def train_dqn_command(
         def show(rec, trainer):
             rate = (sum(trainer.grasp_window) / len(trainer.grasp_window)) if trainer.grasp_window else 0.0
             bar.update(task, completed=rec.iteration,
-                       description=f"{rec.stage} (target grasped {100 * rate:.0f} % of last {WINDOW} grasps)")
+                       description=f"{escape(rec.stage)} (target grasped {100 * rate:.0f} % of last {WINDOW} grasps)")
 
         summary = train_dqn(run, cfg, seed, device, max_iterations=iterations, progress=show)
-    table = Table(title=f"train-dqn {run}")
+    table = Table(title=escape(f"train-dqn {run}"))
     for col in ("iterations", "episodes", "stage", "grasps", f"target grasped (last {WINDOW})",
                 f"coordinator accuracy (last {WINDOW})", "median s / iteration"):
         table.add_column(col)
-    table.add_row(str(summary["iterations"]), str(summary["episodes"]), summary["stage"] + ("" if not summary["finished"]
-                  else " (done)"), str(summary["grasps"]), fmt_rate(summary["target_grasp_rate_last_200"]),
+    table.add_row(str(summary["iterations"]), str(summary["episodes"]),
+                  escape(summary["stage"] + ("" if not summary["finished"] else " (done)")), str(summary["grasps"]),
+                  fmt_rate(summary["target_grasp_rate_last_200"]),
                   fmt_rate(summary["coordinator_accuracy_last_200"]), fmt_num(summary["median_iteration_seconds"], 3))
     console.print(table)
-    console.print(f"checkpoints in {run / 'checkpoints'}; curves in {run / 'curves.png'}; log in {run / 'log.csv'}")
+    console.print(escape(f"checkpoints in {run / 'checkpoints'}; curves in {run / 'curves.png'}; log in "
+                         f"{run / 'log.csv'}"), highlight=False, soft_wrap=True)

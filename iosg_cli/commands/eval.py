@@ -35,7 +35,10 @@ def eval_command(
     seed: int = typer.Option(0, "--seed", help="Run seed: the same seed gives the same results."),
     workers: int = typer.Option(1, "--workers", "-w", min=1, help="Parallel worker processes."),
     out: Path = typer.Option(Path("results.json"), "--out", "-o", help="JSON report to write."),
-    record: Optional[Path] = typer.Option(None, "--record", help="Folder for per-step PNGs."),
+    record: Optional[Path] = typer.Option(None, "--record", help="New (or empty) folder for per-step PNGs "
+                                          "(SCENE/trial_NNN/step_NN.png), put in place whole when the run ends. A "
+                                          "non-empty folder is refused; with --force an earlier eval record there is "
+                                          "replaced as a whole (nothing else is deleted)."),
     max_motions: Optional[int] = typer.Option(None, "--max-motions", min=1, help="Override the scenes' motion limits."),
     similarity: Optional[str] = typer.Option(None, "--similarity", help="Give policies the similarity heightmap S "
                                                                          "of this backend (tsn, color-hist, ...)."),
@@ -51,9 +54,12 @@ def eval_command(
     avoid_failed: bool = typer.Option(True, "--avoid-failed/--repeat-failed",
                                       help="Coordinator policies: skip a push or grasp that just failed on an "
                                            "unchanged scene (VPG's change detection, GTI's failure map)."),
+    force: bool = typer.Option(False, "--force", help="Replace an earlier eval record at --record (a folder holding "
+                                                      "only iosg-record.json and the step pictures)."),
 ):
     """Run a policy on scenes, N trials each, with the paper's protocol; print a table and write JSON."""
     from iosg_cli.evaluation.inputs import similarity_model_inputs
+    from iosg_cli.evaluation.record import check_record_folder
     from iosg_cli.evaluation.report import write_report
     from iosg_cli.evaluation.runner import EvalConfig, EvaluationInterrupted, run_evaluation, summarise
     from iosg_cli.fileio import check_output_file, refuse_input_as_output
@@ -84,11 +90,10 @@ def eval_command(
         inputs += model_inputs(model or DEFAULT_BUNDLE)
     refuse_input_as_output(out, inputs, "--out")
     check_output_file(out, "--out")
-    if record is not None:
-        if record.exists() and not record.is_dir():
-            raise IosgError(f"{record} is a file, not a folder", source="--record",
-                            fix="give a folder for the step pictures")
-        check_output_file(record / "step_00.png", "--record")
+    if force and record is None:
+        raise IosgError("--force replaces an earlier --record folder, and no --record is given", source="--force",
+                        fix="add --record DIR, or leave --force out")
+    replace_record = check_record_folder(record, force, out) if record is not None else False
     if similarity_model:
         from iosg_cli.models.checkpoint import load_checkpoint
         from iosg_cli.models.tsn import TSN
@@ -110,24 +115,70 @@ def eval_command(
     elif not avoid_failed:
         raise IosgError(f"policy {policy!r} keeps no memory of failed motions", source="--repeat-failed",
                         fix="use --repeat-failed with iosg-coordinator or gti-coordinator")
+    pictures, made = _start_record(record)
     config = EvalConfig(policy=policy, trials=trials, seed=seed, workers=workers,
-                        record_dir=str(record) if record else None, max_motions=max_motions,
+                        record_dir=str(pictures) if pictures else None, max_motions=max_motions,
                         similarity=similarity, segmenter=segmenter, model=similarity_model, policy_options=options)
     try:
         with progress_bar() as bar:
-            task = bar.add_task(f"{policy} on {len(files)} scene(s)", total=len(files) * trials)
+            task = bar.add_task(f"{escape(policy)} on {len(files)} scene(s)", total=len(files) * trials)
             results = run_evaluation(files, config, progress=lambda r: bar.advance(task))
     except (KeyboardInterrupt, EvaluationInterrupted) as exc:
+        _drop_record(pictures, made)
         name = "SIGINT" if isinstance(exc, KeyboardInterrupt) else signal.Signals(exc.signum).name
-        err_console.print(f"[red]interrupted[/] by {name}: the workers were stopped and no report was written",
-                          highlight=False)
+        err_console.print(f"[red]interrupted[/] by {name}: the workers were stopped and no report was written"
+                          + (" (nor step pictures)" if pictures else ""), highlight=False)
         raise typer.Exit(130 if isinstance(exc, KeyboardInterrupt) else 128 + exc.signum)
+    except BaseException:
+        _drop_record(pictures, made)
+        raise
     report = summarise(results, config)
     console.print(results_table(report))
     for line in invalid_lines(report):
         console.print(line, highlight=False, soft_wrap=True)
-    write_report(report, out)                          # on failure: a clear error, the results kept elsewhere
-    console.print(f"wrote {out}" + (f", step pictures under {record}" if record else ""))
+    try:
+        write_report(report, out)                      # on failure: a clear error, the results kept elsewhere
+    finally:
+        if pictures:
+            _place_record(pictures, record, replace_record, report)
+    console.print(escape(f"wrote {out}" + (f", step pictures under {record}" if record else "")), highlight=False,
+                  soft_wrap=True)
+
+
+def _start_record(record: Path | None) -> tuple[Path | None, list[Path]]:
+    """(a new folder beside ``record`` for the pictures, the folders made for it); (None, []) without --record."""
+    from iosg_cli.fileio import missing_folders, new_folder_beside, remove_empty_folders
+
+    if record is None:
+        return None, []
+    made = missing_folders(record)
+    try:
+        return new_folder_beside(record, "record"), made
+    except OSError as exc:
+        remove_empty_folders(made)
+        raise IosgError(f"cannot create {record} ({exc.strerror or exc})", source="--record",
+                        fix="choose a writable location for the step pictures") from None
+
+
+def _drop_record(pictures: Path | None, made: list[Path]) -> None:
+    """Remove an unfinished run's pictures (and the folders made for them)."""
+    from iosg_cli.fileio import discard_folder
+
+    if pictures is not None:
+        discard_folder(pictures, made)
+
+
+def _place_record(pictures: Path, record: Path, replace: bool, report: dict) -> None:
+    """Mark the finished pictures as an eval record and rename them to ``record`` (replacing an earlier one)."""
+    from iosg_cli.evaluation.record import write_record_marker
+    from iosg_cli.fileio import move_folder_into_place
+
+    try:
+        write_record_marker(pictures, report)
+        move_folder_into_place(pictures, record, replace)
+    except OSError as exc:
+        raise IosgError(f"the step pictures could not be put at {record} ({exc.strerror or exc}); they are kept in "
+                        f"{pictures}", source="--record", fix=f"move {pictures} where you want the pictures") from None
 
 
 def invalid_lines(report: dict) -> list[str]:
@@ -148,7 +199,7 @@ def invalid_lines(report: dict) -> list[str]:
 
 def results_table(report: dict) -> Table:
     """Per case, per task and overall; a privileged policy's simulated tries per decision when it reports them."""
-    table = Table(title=f"policy: {report['policy']}  (seed {report['seed']}, {report['trials_per_case']} trials per case)")
+    table = Table(title=f"policy: {escape(report['policy'])}  (seed {report['seed']}, {report['trials_per_case']} trials per case)")
     tries = "lookahead_tries_per_decision" in report["overall"]
     columns = [("scene", "left"), ("task", "left"), ("trials", "right"), ("invalid", "right"),
                ("success", "right"), ("mean motions", "right")] + ([("sim tries / decision", "right")] if tries else [])
@@ -164,9 +215,9 @@ def results_table(report: dict) -> Table:
         table.add_row(*cells)
 
     for case in report["cases"]:
-        row(escape(case["scene"]), case["task"], case)
+        row(escape(case["scene"]), escape(case["task"]), case)
     table.add_section()
     for task, stats in report["by_task"].items():
-        row(f"[italic]all {task}", task, stats)
+        row(f"[italic]all {escape(task)}", escape(task), stats)
     row("[bold]overall", "", report["overall"], bold=True)
     return table

@@ -29,11 +29,12 @@ def list_plugins():
     styles = {"loaded": "[green]loaded", "failed": "[red]failed (see below)", "skipped": "[yellow]skipped: name taken"}
     for r in records:
         origin = "built-in" if r.distribution == "iosg" else f"plugin {r.distribution}"
-        table.add_row(r.kind, r.name, origin, styles.get(r.status, r.status), r.selected_as)
+        table.add_row(escape(r.kind), escape(r.name), escape(origin), styles.get(r.status, escape(r.status)),
+                      escape(r.selected_as))
     console.print(table)
     for r in records:
         if r.status in ("failed", "skipped"):
-            console.print(f"[red]{r.status}[/] {r.kind} {r.name} ({r.value}, from {r.distribution}): "
-                          f"{escape(r.error)}", soft_wrap=True, highlight=False)
+            console.print(f"[red]{r.status}[/] " + escape(f"{r.kind} {r.name} ({r.value}, from {r.distribution}): "
+                                                          f"{r.error}"), soft_wrap=True, highlight=False)
     console.print("Built-ins keep their names; any entry can also be selected as DISTRIBUTION:NAME "
                   "(e.g. --similarity iosg:tsn, --robot iosg:tcp-json).", highlight=False)

@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import List, Optional
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
 from iosg_cli.commands.ui import console, err_console
@@ -26,11 +27,17 @@ def validate(paths: List[str] = typer.Argument(..., help="Scene files, folders, 
     for f in files:
         try:
             scene = load_scene(f)
-            console.print(f"[green]ok[/]  {f}  ({scene.task}, {len(scene.objects)} objects"
-                          f"{', generator' if scene.generator else ''})")
         except IosgError as exc:
             failed += 1
-            err_console.print(f"[red]error[/] {exc}")
+            err_console.print(f"[red]error[/] {escape(str(exc))}", highlight=False)   # user text may hold [brackets]
+        except Exception as exc:  # noqa: BLE001 - one broken file must not stop the others being checked
+            failed += 1
+            err_console.print(f"[red]error[/] {escape(str(f))}: cannot be checked ({type(exc).__name__}: "
+                              f"{escape(str(exc)[:200])})\n  fix: this is a bug in iosg; please report it with the file",
+                              highlight=False)
+        else:
+            console.print(f"[green]ok[/]  {escape(str(f))}  ({scene.task}, {len(scene.objects)} objects"
+                          f"{', generator' if scene.generator else ''})")
     if failed:
         err_console.print(f"{failed} of {len(files)} scene file(s) are invalid")
         raise typer.Exit(1)

@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import List
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
 from iosg_cli.commands.ui import console, err_console, progress_bar
@@ -27,8 +28,10 @@ def train_tsn_command(
 ):
     """Train a TSN on CPU (episodes of objects, BCE + batch-hard triplet, Adam), resuming exactly."""
     from iosg_cli.errors import IosgError
+    from iosg_cli.fileio import check_output_dir
     from iosg_cli.train.tsn import TSNTrainConfig, config_from_options, train_tsn
 
+    check_output_dir(run, "--run")               # a file there, or above it: said before any training
     try:
         model_cfg = config_from_options(input_mode=input_mode, loss=loss, arch=arch, width=width)
     except ValueError as exc:
@@ -46,7 +49,8 @@ def train_tsn_command(
     vals = [h for h in result["history"] if "val" in h]
     if vals:
         console.print(f"step {result['steps']}: validation {cfg.ways}-way 1-shot accuracy {100 * vals[-1]['val']:.1f} %")
-    console.print(f"checkpoints in {run}/checkpoints (last: {(run / 'checkpoints' / 'last').read_text().strip()})")
+    last = (run / "checkpoints" / "last").read_text().strip()
+    console.print(escape(f"checkpoints in {run / 'checkpoints'} (last: {last})"), highlight=False, soft_wrap=True)
     from iosg_cli.train.plots import training_curve
 
     training_curve(result["history"], run / "training_curve.png")
@@ -94,17 +98,17 @@ def eval_tsn_command(
     for col in ("model", "input", "loss", "split", "objects", "accuracy", "95 % interval", "ties"):
         table.add_column(col)
     for r in rows:
-        table.add_row(r["model"], r["input"], r["loss"], r["split"], str(r["objects"]),
+        table.add_row(escape(r["model"]), r["input"], r["loss"], escape(r["split"]), str(r["objects"]),
                       f"{100 * r['accuracy']:.1f} %", _interval(r), str(r["ties"]))
     console.print(table)
     for r in rows:
         if r["ties"] > r["episodes"] // 2:
-            err_console.print(f"[yellow]warning:[/yellow] {r['model']} on {r['split']}: the target tied for the top "
-                          f"score in {r['ties']} of {r['episodes']} episodes (the model scores candidates alike); "
-                          f"ties count 1/k")
+            err_console.print(f"[yellow]warning:[/yellow] {escape(r['model'])} on {escape(r['split'])}: the target "
+                              f"tied for the top score in {r['ties']} of {r['episodes']} episodes (the model scores "
+                              f"candidates alike); ties count 1/k", highlight=False)
     atomic_write_json(out, {"ways": ways, "episodes": episodes, "seed": seed, "ci_method": CI_METHOD,
                             "results": rows})
-    console.print(f"wrote {out}")
+    console.print(escape(f"wrote {out}"), highlight=False, soft_wrap=True)
 
 
 ABLATIONS = (("crop-rgbd", "both"), ("rgbd", "both"), ("rgb", "both"), ("crop-rgbd", "bce"), ("crop-rgbd", "triplet"))
@@ -123,9 +127,10 @@ def tsn_ablation_command(
     """The paper's Table II in one command: train every input / loss variant (resumably), then evaluate them all."""
     from iosg_cli.errors import IosgError
     from iosg_cli.evaluation.inputs import tsn_eval_inputs
-    from iosg_cli.fileio import check_output_file, refuse_input_as_output
+    from iosg_cli.fileio import check_output_dir, check_output_file, refuse_input_as_output
     from iosg_cli.train.tsn import TSNTrainConfig, config_from_options, train_tsn
 
+    check_output_dir(out_dir, "--out-dir")
     runs = [out_dir / f"{mode}-{loss}" for mode, loss in ABLATIONS]
     refuse_input_as_output(out, tsn_eval_inputs(data, [out_dir, *runs]), "--out")   # before any training
     check_output_file(out, "--out")

@@ -22,32 +22,79 @@ class ObjectCrops:
 
 
 def load_index(data_dir: str | Path) -> dict:
+    """The dataset's index.json as a dict."""
     path = Path(data_dir) / "index.json"
     if not path.is_file():
         raise IosgError("dataset index not found", source=str(path), fix="run 'iosg gen-data --out DIR' first")
     try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
+        index = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise IosgError(f"index is not valid JSON ({exc})", source=str(path), fix="run 'iosg gen-data' again") from None
+    if not isinstance(index, dict):
+        raise IosgError(f"index is a JSON {type(index).__name__}, not an object", source=str(path),
+                        fix="run 'iosg gen-data' again")
+    return index
 
 
-def _crops(data, prefix: str) -> list[Crop]:
-    rgb, depth, mask = data[f"{prefix}_rgb"], data[f"{prefix}_depth"].astype(np.float32), data[f"{prefix}_mask"]
-    return [Crop(rgb[k], depth[k], mask[k]) for k in range(len(rgb))]
+class EmptySplitError(IosgError):
+    """The dataset has no usable object in the split asked for (a missing split, not a broken file)."""
+
+
+ARRAYS = ("rgb", "depth", "mask")
+
+
+def _unreadable(path: Path, problem: str) -> IosgError:
+    return IosgError(f"object file is {problem}", source=str(path),
+                     fix="delete this file and rerun 'iosg gen-data' with the same --out and options "
+                         "(it resumes and makes only the missing files)")
+
+
+def _crops(data, prefix: str, path: Path) -> list[Crop]:
+    """The crops of ``prefix`` (views or refs): (N, s, s, 3) rgb, (N, s, s) depth and mask of one size."""
+    rgb, depth, mask = (data[f"{prefix}_{name}"] for name in ARRAYS)
+    n = len(rgb)
+    if (rgb.ndim != 4 or rgb.shape[3] != 3 or depth.shape != rgb.shape[:3] or mask.shape != rgb.shape[:3]
+            or n == 0):
+        raise _unreadable(path, f"inconsistent: {prefix}_rgb {rgb.shape}, {prefix}_depth {depth.shape}, "
+                                f"{prefix}_mask {mask.shape} (expected (N, s, s, 3), (N, s, s), (N, s, s))")
+    depth = depth.astype(np.float32)
+    return [Crop(rgb[k], depth[k], mask[k].astype(bool)) for k in range(n)]
+
+
+def load_object(data_dir: Path, entry: dict, index_file: Path) -> ObjectCrops:
+    """One object's views and references; a missing, truncated or corrupt file names itself and the fix."""
+    try:
+        path = data_dir / entry["file"]
+        key = entry["id"], entry["family"], entry["split"]
+    except (KeyError, TypeError) as exc:
+        raise IosgError(f"object entry {entry!r} lacks {exc}", source=str(index_file), field="objects",
+                        fix="run 'iosg gen-data' again to rewrite the index") from None
+    if not path.is_file():
+        raise _unreadable(path, "missing (listed in index.json)")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            lacking = [f"{p}_{a}" for p in ("views", "refs") for a in ARRAYS if f"{p}_{a}" not in data.files]
+            if lacking:
+                raise _unreadable(path, f"incomplete: it lacks the array {', '.join(map(repr, lacking))}")
+            return ObjectCrops(*key, _crops(data, "views", path), _crops(data, "refs", path))
+    except IosgError:
+        raise
+    except Exception as exc:   # BadZipFile, zlib.error, EOFError, OSError, ValueError: all a damaged file
+        raise _unreadable(path, f"truncated or corrupt ({type(exc).__name__}: {exc})") from None
 
 
 def load_split(data_dir: str | Path, split: str) -> list[ObjectCrops]:
     """All objects of one split that have views and references."""
     data_dir = Path(data_dir)
-    index = load_index(data_dir)
-    out = []
-    for e in index["objects"]:
-        if e["split"] != split or not e.get("views") or not e.get("refs"):
-            continue
-        with np.load(data_dir / e["file"]) as data:
-            out.append(ObjectCrops(e["id"], e["family"], e["split"], _crops(data, "views"), _crops(data, "refs")))
+    index_file = data_dir / "index.json"
+    objects = load_index(data_dir).get("objects")
+    if not isinstance(objects, list) or not all(isinstance(e, dict) for e in objects):
+        raise IosgError("index has no list of objects", source=str(index_file), field="objects",
+                        fix="run 'iosg gen-data' again to rewrite the index")
+    out = [load_object(data_dir, e, index_file) for e in objects
+           if e.get("split") == split and e.get("views") and e.get("refs")]
     if not out:
-        splits = sorted({e["split"] for e in index["objects"]})
-        raise IosgError(f"split {split!r} is empty or missing", source=str(data_dir / "index.json"),
-                        fix=f"use one of: {', '.join(splits)}")
+        splits = sorted({str(e.get("split")) for e in objects})
+        raise EmptySplitError(f"split {split!r} is empty or missing", source=str(index_file),
+                              fix=f"use one of: {', '.join(splits)}")
     return out

@@ -1,13 +1,24 @@
-"""Per-step pictures: camera image, heightmaps with the chosen action drawn, reference."""
+"""Per-step pictures: camera image, heightmaps with the chosen action drawn, reference.
+
+``iosg eval --record DIR`` writes ``DIR/<scene>/trial_NNN/step_NN.png`` and ``DIR/iosg-record.json`` (what
+made it). The pictures go to a new folder beside ``DIR`` that is renamed into place when the run ends, so
+the record holds one run's pictures, whole; an interrupted run leaves none.
+"""
 
 from __future__ import annotations
 
+import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
 
-from iosg_cli.fileio import write_png
+from iosg_cli.fileio import atomic_write_json, check_replaceable_folder, is_within, write_png
+
+RECORD_MARKER = "iosg-record.json"
+TRIAL = re.compile(r"^trial_\d{3,}$")
+STEP = re.compile(r"^step_\d{2,}\.png$")
 from iosg_cli.types import Action, Observation, Primitive
 
 
@@ -96,3 +107,43 @@ def panel(obs: Observation, action: Action | None = None, push_length: float = 0
 
 def write_step(folder: Path, step: int, obs: Observation, action: Action | None, push_length: float) -> Path:
     return write_png(Path(folder) / f"step_{step:02d}.png", panel(obs, action, push_length))
+
+
+def _only_steps(trial: Path) -> bool:
+    return (trial.is_dir() and not trial.is_symlink() and TRIAL.match(trial.name) is not None
+            and all(STEP.match(f.name) and f.is_file() and not f.is_symlink() for f in trial.iterdir()))
+
+
+def is_previous_record(folder: Path) -> bool:
+    """True for a folder ``iosg eval --record`` wrote: its marker, and scene folders of trial_NNN/step_NN.png only."""
+    try:
+        if json.loads((folder / RECORD_MARKER).read_text()).get("command") != "eval":
+            return False
+    except (OSError, ValueError, AttributeError):
+        return False
+    for scene in folder.iterdir():
+        if scene.name == RECORD_MARKER:
+            continue
+        if not scene.is_dir() or scene.is_symlink() or not all(_only_steps(t) for t in scene.iterdir()):
+            return False
+    return True
+
+
+def check_record_folder(record: Path, force: bool, out: Path) -> bool:
+    """Refuse a ``--record`` folder eval may not write; True when it replaces an earlier eval record."""
+    from iosg_cli.errors import IosgError
+
+    if is_within(out.expanduser().resolve(), record.expanduser().resolve()):
+        raise IosgError(f"the report {out} would lie inside the record folder {record}", source="--out",
+                        fix="write the report outside the --record folder")
+    return check_replaceable_folder(record, force, is_previous_record, "eval record", "eval record",
+                                    "give a new (or empty) folder for the step pictures", option="--record",
+                                    detail=f"; --force only replaces a folder holding {RECORD_MARKER} and "
+                                           "<scene>/trial_NNN/step_NN.png pictures")
+
+
+def write_record_marker(folder: Path, report: dict) -> Path:
+    """``folder/iosg-record.json``: the command, policy and seed that made the pictures, and the scenes."""
+    return atomic_write_json(Path(folder) / RECORD_MARKER, {
+        "command": "eval", "policy": report["policy"], "seed": report["seed"],
+        "trials_per_case": report["trials_per_case"], "scenes": [c["scene"] for c in report["cases"]]})

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Callable
 
 from iosg_cli.errors import IosgError
-from iosg_cli.fileio import atomic_write_text, json_text
+from iosg_cli.fileio import atomic_write_text, json_text, new_file_mode
 
 
 def write_report(report: dict, out: str | Path) -> Path:
@@ -40,6 +40,7 @@ def _keep(make_text: Callable[[], str]) -> str:
         text = make_text()
         fd, kept = tempfile.mkstemp(prefix="iosg-results-", suffix=".json")
         os.close(fd)
+        os.chmod(kept, new_file_mode())     # a plain open()'s mode (the atomic write keeps the placeholder's)
         atomic_write_text(kept, text)
     except (OSError, TypeError, ValueError):
         if kept is not None and os.path.exists(kept):

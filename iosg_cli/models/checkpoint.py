@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 from iosg_cli.errors import IosgError
+from iosg_cli.models.config_checks import ConfigFieldError
 
 PICKLE_SUFFIXES = (".bin", ".pt", ".pth", ".pkl", ".ckpt")
 
@@ -13,6 +14,31 @@ PICKLE_SUFFIXES = (".bin", ".pt", ".pth", ".pkl", ".ckpt")
 def default_model(kind: str) -> str:
     """The zoo entry of ``kind`` that ships with iosg (``zoo:<kind>-default``), checked like any zoo entry."""
     return f"zoo:{kind}-default"
+
+
+def _read_config(config_file: Path):
+    """The parsed config.json; unreadable, non-UTF-8 or invalid JSON is one IosgError naming the file."""
+    try:
+        return json.loads(config_file.read_bytes().decode("utf-8"))
+    except (ValueError, RecursionError) as exc:     # JSONDecodeError, UnicodeDecodeError, huge integers
+        raise IosgError(f"config.json is not valid JSON ({type(exc).__name__}: {exc})", source=str(config_file),
+                        fix="restore the checkpoint folder") from None
+    except OSError as exc:
+        raise IosgError(f"config.json cannot be read ({exc.strerror or exc})", source=str(config_file),
+                        fix="check the file's permissions, or restore the checkpoint folder") from None
+
+
+def _build(cls, config: dict, kind: str, config_file: Path):
+    """``cls(**config)``; a bad value becomes an IosgError naming config.json, the field and the fix."""
+    try:
+        return cls(**config)
+    except ConfigFieldError as exc:
+        raise IosgError(f"{exc.problem}, so the file does not describe a valid {kind}", source=str(config_file),
+                        field=exc.field, fix=f"{exc.fix} (the value the weights were saved with), "
+                                             f"or restore the checkpoint's config.json") from None
+    except (TypeError, ValueError, RuntimeError, OverflowError, MemoryError) as exc:
+        raise IosgError(f"config.json does not describe a valid {kind}: {type(exc).__name__}: {exc}",
+                        source=str(config_file), fix="restore the checkpoint's config.json") from None
 
 
 def load_checkpoint(path, kind: str, cls):
@@ -37,14 +63,10 @@ def load_checkpoint(path, kind: str, cls):
     if not config_file.is_file():
         pickles = [p.name for p in folder.glob("*") if p.suffix in PICKLE_SUFFIXES] if folder.is_dir() else []
         fix = ("pickle files are refused; save the weights as model.safetensors" if pickles
-               else f"give a checkpoint folder with config.json and model.safetensors")
+               else "give a checkpoint folder with config.json and model.safetensors")
         raise IosgError("config.json not found" + (f" (found {', '.join(pickles)})" if pickles else ""),
                         source=str(folder), fix=fix)
-    try:
-        config = json.loads(config_file.read_text())
-    except json.JSONDecodeError as exc:
-        raise IosgError(f"config.json is not valid JSON ({exc})", source=str(config_file),
-                        fix="restore the checkpoint folder") from None
+    config = _read_config(config_file)
     if not isinstance(config, dict) or config.get("type") != kind:
         raise IosgError(f"checkpoint type is {config.get('type') if isinstance(config, dict) else None!r}, "
                         f"expected {kind!r}", source=str(config_file), field="type",
@@ -52,11 +74,7 @@ def load_checkpoint(path, kind: str, cls):
     if not weights.is_file():
         raise IosgError("model.safetensors not found", source=str(folder),
                         fix="the folder must hold model.safetensors beside config.json")
-    try:
-        model = cls(**config)
-    except (TypeError, ValueError) as exc:
-        raise IosgError(f"config.json does not describe a valid {kind}: {exc}", source=str(config_file),
-                        fix="restore the checkpoint's config.json") from None
+    model = _build(cls, config, kind, config_file)
     try:
         state = load_file(str(weights))
     except (SafetensorError, OSError, ValueError, RuntimeError) as exc:

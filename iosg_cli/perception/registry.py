@@ -59,6 +59,44 @@ class PluginRecord:
         return self.name if self.status == "loaded" else self.qualified if self.status == "skipped" else "-"
 
 
+METHODS = {"segmenter": "segment", "similarity": "score"}     # what each kind of backend must have
+
+
+@dataclass
+class Backend:
+    """A created segmenter or similarity backend and who provides it, to name it in errors."""
+
+    obj: object
+    kind: str
+    name: str
+    origin: str                   # "built-in" or "plugin DISTRIBUTION"
+
+    @property
+    def label(self) -> str:
+        return f"{self.kind} {self.name!r} ({self.origin})"
+
+    @property
+    def fix(self) -> str:
+        noun = "similarity backend" if self.kind == "similarity" else self.kind
+        other = f"or choose another {noun} (see 'iosg plugins list')"
+        if self.origin.startswith("plugin "):
+            return f"fix or update the plugin {self.origin[len('plugin '):]} (or uninstall it), {other}"
+        return f"check what it was given (the images, the checkpoint it loads), {other}"
+
+    def error(self, problem: str) -> IosgError:
+        """One error naming this backend, the problem and the fix."""
+        return IosgError(f"{self.label} {problem}", source=f"--{self.kind}", fix=self.fix)
+
+    def call(self, method: str, *args, **kwargs):
+        """``obj.method(*args, **kwargs)``; whatever it raises becomes one error naming the backend."""
+        try:
+            return getattr(self.obj, method)(*args, **kwargs)
+        except (IosgError, KeyboardInterrupt):
+            raise
+        except BaseException as exc:   # a plugin may raise anything, even SystemExit
+            raise self.error(f"failed in {method}(): {type(exc).__name__}: {exc}") from None
+
+
 def _import(ep) -> tuple[object | None, str]:
     """(factory, "") or (None, error text); a plugin may raise anything, even SystemExit, at import."""
     try:
@@ -140,12 +178,59 @@ class PluginRegistry(Registry):
         self.load()
         if ":" in name:
             return self._get_qualified(name)
-        failed = [r for r in self.records if r.name == name and r.status == "failed"]
-        if name not in self._factories and failed:
-            raise IosgError(f"{self.kind} {name!r} ({failed[0].value}, from {failed[0].distribution}) failed to "
-                            f"load: {failed[0].error}", source=f"--{self.kind}",
+        failed = [r for r in self.records if r.status == "failed" and r.name not in self._factories]
+        exact = [r for r in failed if r.name == name]
+        if name not in self._factories and exact:
+            raise IosgError(f"{self.kind} {name!r} ({exact[0].value}, from {exact[0].distribution}) failed to "
+                            f"load: {exact[0].error}", source=f"--{self.kind}",
                             fix="fix or reinstall what provides it, or choose another backend")
-        return super().get(name)
+        try:
+            return super().get(name)
+        except IosgError as exc:
+            if not failed:
+                raise
+            names = ", ".join(sorted({r.name for r in failed}))
+            raise IosgError(exc.message, source=exc.source,
+                            fix=f"{exc.fix} (failed to load, see 'iosg plugins list': {names})") from None
+
+    def origin_of(self, name: str) -> str:
+        """'built-in' or 'plugin DISTRIBUTION' for a name or DISTRIBUTION:NAME that ``get`` accepts."""
+        self.load()
+        if ":" not in name:
+            return self._origins.get(name, "unknown origin")
+        dist, _, short = name.partition(":")
+        record = next((r for r in self.records if r.qualified == f"{canonical(dist)}:{short}"), None)
+        dist = record.distribution if record is not None else dist
+        return "built-in" if canonical(dist) == OWN_DISTRIBUTION else f"plugin {dist}"
+
+    def build(self, name: str, **options) -> Backend:
+        """Create backend ``name``; a factory that raises, or makes no backend, is named in one error."""
+        factory = self.get(name)
+        backend = Backend(None, self.kind, name, self.origin_of(name))
+        try:
+            backend.obj = factory(**options)
+        except (IosgError, KeyboardInterrupt):
+            raise
+        except BaseException as exc:   # a plugin may raise anything, even SystemExit
+            raise backend.error(f"could not be created: {type(exc).__name__}: {exc}") from None
+        return self._checked(backend)
+
+    def wrap(self, obj) -> Backend:
+        """A backend object made elsewhere, named by its registered name when its class is registered."""
+        if isinstance(obj, Backend):
+            return obj
+        self.load()
+        name = next((n for n, f in self._factories.items() if f is type(obj)), None)
+        if name is None:
+            return self._checked(Backend(obj, self.kind, getattr(obj, "name", type(obj).__name__),
+                                         f"{type(obj).__module__}.{type(obj).__qualname__}"))
+        return self._checked(Backend(obj, self.kind, name, self._origins[name]))
+
+    def _checked(self, backend: Backend) -> Backend:
+        method = METHODS.get(self.kind)
+        if method and not callable(getattr(backend.obj, method, None)):
+            raise backend.error(f"has no {method}() method (its factory returned a {type(backend.obj).__name__})")
+        return backend
 
     def _get_qualified(self, name: str):
         dist, _, short = name.partition(":")

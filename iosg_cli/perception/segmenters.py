@@ -151,3 +151,20 @@ def match_instances(pred: list[np.ndarray], truth: list[np.ndarray], threshold: 
         used_p.add(pi)
         out.append((ti, pi, iou))
     return out
+
+
+def validate_masks(masks, shape: tuple[int, int]) -> list[np.ndarray]:
+    """The non-empty masks of ``masks``, each a bool array of the image's ``shape``; ValueError otherwise."""
+    wanted = f"a list of boolean masks of the image's shape {tuple(shape)}"
+    if isinstance(masks, np.ndarray) and masks.ndim == 3:
+        masks = list(masks)
+    if not isinstance(masks, (list, tuple)):
+        raise ValueError(f"returned {'None' if masks is None else f'a {type(masks).__name__}'} instead of {wanted}")
+    for k, m in enumerate(masks):
+        if not isinstance(m, np.ndarray):
+            raise ValueError(f"returned a {type(m).__name__} as mask {k}, expected {wanted}")
+        if m.dtype != np.bool_:
+            raise ValueError(f"returned mask {k} of dtype {m.dtype}, expected bool (e.g. labels == k)")
+        if m.shape != tuple(shape):
+            raise ValueError(f"returned mask {k} of shape {m.shape}, expected the image's shape {tuple(shape)}")
+    return [m for m in masks if m.any()]        # an empty mask shows no object: nothing to crop or score

@@ -83,3 +83,31 @@ class TSNSimilarity:
         if key != self._reference_key:          # the same target is searched for over many steps
             self._reference_key, self._reference_embedding = key, self.model.embed_reference(crop)
         return self.model.score_crops(crop, [s.crop for s in segments], self._reference_embedding)
+
+
+SCORE_TOLERANCE = 1e-5     # float rounding just outside [0, 1] is clipped, anything further is refused
+
+
+def _what(value) -> str:
+    text = repr(value)
+    return f"a {type(value).__name__} ({text[:40] + '...' if len(text) > 40 else text})"
+
+
+def validate_scores(scores, count: int) -> np.ndarray:
+    """``scores`` as float32 (count,) in [0, 1]; ValueError saying what is wrong otherwise."""
+    wanted = f"an array of {count} scores in [0, 1]"
+    if scores is None or isinstance(scores, (str, bytes, dict)):
+        raise ValueError(f"returned {'None' if scores is None else _what(scores)} instead of {wanted}")
+    try:
+        values = np.asarray(scores, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"returned {_what(scores)} that is not {wanted}") from None
+    if values.shape != (count,):
+        got = f"{values.shape[0]} scores" if values.ndim == 1 else f"an array of shape {values.shape}"
+        raise ValueError(f"returned {got} for {count} segments, expected {wanted}")
+    bad = np.flatnonzero(~np.isfinite(values) | (values < -SCORE_TOLERANCE) | (values > 1 + SCORE_TOLERANCE))
+    if len(bad):
+        k = int(bad[0])
+        raise ValueError(f"returned {float(values[k])!r} for segment {k} ({len(bad)} of {count} scores are NaN, "
+                         f"infinite or outside [0, 1])")
+    return np.clip(values, 0.0, 1.0).astype(np.float32)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from iosg_cli.scene.quote import quote
+
 # GTI palette (RGB 0-255): block is the grey obstacle colour.
 PALETTE: dict[str, tuple[int, int, int]] = {
     "block": (184, 179, 168),
@@ -36,19 +38,16 @@ def parse_color(value) -> tuple[float, float, float]:
         text = value.strip().lower()
         if text in PALETTE:
             return tuple(c / 255.0 for c in PALETTE[text])  # type: ignore[return-value]
-        if text.startswith("#") and len(text) == 7:
-            try:
-                return tuple(int(text[k:k + 2], 16) / 255.0 for k in (1, 3, 5))  # type: ignore[return-value]
-            except ValueError:
-                pass
-        raise ValueError(f"unknown colour {value!r}; use {accepted}")
+        if len(text) == 7 and text[0] == "#" and all(c in "0123456789abcdef" for c in text[1:]):
+            return tuple(int(text[k:k + 2], 16) / 255.0 for k in (1, 3, 5))  # type: ignore[return-value]
+        raise ValueError(f"unknown colour {quote(value)}; use {accepted}")
     if isinstance(value, (list, tuple)) and len(value) == 3 and all(
             isinstance(c, (int, float)) and not isinstance(c, bool) for c in value):
-        if any(c < 0 for c in value) or any(c > 255 for c in value):
-            raise ValueError(f"colour {list(value)} has a component outside 0-255; use {accepted}")
+        if any(c != c for c in value) or any(c < 0 for c in value) or any(c > 255 for c in value):   # c != c: NaN
+            raise ValueError(f"colour {quote(list(value))} has a component outside 0-255; use {accepted}")
         if all(isinstance(c, int) for c in value) and any(c > 1 for c in value):
             return tuple(c / 255.0 for c in value)  # type: ignore[return-value]
         if any(c > 1 for c in value):
             return tuple(c / 255.0 for c in value)  # type: ignore[return-value]
         return tuple(float(c) for c in value)  # type: ignore[return-value]
-    raise ValueError(f"bad colour {value!r}; use {accepted}")
+    raise ValueError(f"bad colour {quote(value)}; use {accepted}")

@@ -28,6 +28,7 @@ import numpy as np
 
 from iosg_cli.errors import IosgError, SceneError
 from iosg_cli.scene.colors import PALETTE, parse_color
+from iosg_cli.scene.quote import quote
 from iosg_cli.scene.mesh_frames import (
     AxisRotation,
     FrameConfig,
@@ -78,11 +79,16 @@ def _numbers(parts: list[str], path: Path, number: int, what: str) -> list[float
 
 def parse_gti_case(path: str | Path) -> GtiCase:
     """Read a case file of either variant; errors name the line and the fix."""
+    from iosg_cli.scene.safe_yaml import read_text_file
+
     path = Path(path)
+    if path.is_dir():
+        raise SceneError("is a folder, not a test case file", source=str(path),
+                         fix="give the .txt case file (import-gti also takes folders of cases)")
     if not path.is_file():
         raise SceneError("test case file not found", source=str(path), fix="check the path to the .txt case")
     case = GtiCase(path, "")
-    for number, raw in enumerate(path.read_text(encoding="utf-8", errors="replace").splitlines(), start=1):
+    for number, raw in enumerate(read_text_file(path, "test case").splitlines(), start=1):
         text = raw.strip()
         if not text or text.startswith("#"):
             continue
@@ -101,7 +107,7 @@ def parse_gti_case(path: str | Path) -> GtiCase:
         if fmt == "gti":
             label, mesh = parts[0].lower(), parts[1]
             if label not in PALETTE:
-                raise SceneError(f"unknown label {parts[0]!r}", source=str(path), field=f"line {number}",
+                raise SceneError(f"unknown label {quote(parts[0])}", source=str(path), field=f"line {number}",
                                  fix=f"use block or a colour: {', '.join(sorted(PALETTE))}")
             values = _numbers(parts[2:], path, number, "position and angles")
             color = parse_color(label)
@@ -112,10 +118,25 @@ def parse_gti_case(path: str | Path) -> GtiCase:
                 raise SceneError(f"colour {list(color)} is outside 0-1", source=str(path), field=f"line {number}",
                                  fix="write r g b as floats between 0 and 1 (divide 0-255 values by 255)")
             values = _numbers(parts[4:], path, number, "position and angles")
+        check_mesh_name(mesh, path, number)
         case.objects.append(GtiObject(number, label, mesh, tuple(values[:3]), tuple(values[3:]), color))
     if not case.objects:
         raise SceneError("the case has no objects", source=str(path), fix="give a file with one object per line")
     return case
+
+
+def check_mesh_name(name: str, case: Path, line: int) -> None:
+    """Refuse a mesh name that leaves the mesh folder (absolute, or going up with '..'), citing the case line."""
+    if Path(name).is_absolute():
+        problem = "is an absolute path"
+    elif ".." in Path(name).parts:
+        problem = "leaves the mesh folder with '..'"
+    elif name.startswith("~"):
+        problem = "starts with '~' (a home folder)"
+    else:
+        return
+    raise SceneError(f"mesh {quote(name)} {problem}: mesh names are files inside --mesh-dir", source=str(case),
+                     field=f"line {line}", fix="name the mesh file relative to --mesh-dir, e.g. 3.obj or blocks/3.obj")
 
 
 def euler_xyz_matrix(a: float, b: float, c: float) -> np.ndarray:
@@ -136,15 +157,15 @@ def choose_target(case: GtiCase, target: str | None) -> GtiObject:
     """The target object: the single coloured one (GTI), or the one ``--target`` names."""
     source = str(case.path)
     if target is not None:
-        if target.isdigit():
+        if target.isascii() and target.isdigit():
             chosen = [o for o in case.objects if o.line == int(target)]
         elif case.format == "vpg":
-            raise SceneError(f"--target {target!r} is not a line number", source=source,
+            raise SceneError(f"--target {quote(target)} is not a line number", source=source,
                              fix="VPG-format cases have no colour names: give the target's line number")
         else:
             chosen = [o for o in case.objects if o.label == target.lower()]
         if len(chosen) != 1:
-            raise SceneError(f"--target {target!r} matches {len(chosen)} objects", source=source,
+            raise SceneError(f"--target {quote(target)} matches {len(chosen)} objects", source=source,
                              fix="give a line number or a colour that appears exactly once")
         return chosen[0]
     if case.format == "vpg":
@@ -183,14 +204,23 @@ def mesh_files(cases: list[GtiCase], mesh_dir: str | Path) -> list[Path]:
     found: list[Path] = []
     for case in cases:
         for o in case.objects:
+            check_mesh_name(o.mesh, case.path, o.line)
             path = mesh_dir / o.mesh
-            if not path.is_file():
-                raise SceneError(f"mesh {o.mesh!r} not found in {mesh_dir}", source=str(case.path),
+            if not _is_file(path):
+                raise SceneError(f"mesh {quote(o.mesh)} not found in {mesh_dir}", source=str(case.path),
                                  field=f"line {o.line}",
                                  fix="pass --mesh-dir with the folder that holds the case's mesh files")
             if path not in found:
                 found.append(path)
     return found
+
+
+def _is_file(path: Path) -> bool:
+    """``path.is_file()``, False for names the system refuses (too long)."""
+    try:
+        return path.is_file()
+    except (OSError, ValueError):
+        return False
 
 
 def find_case_files(paths: list[Path]) -> list[Path]:
@@ -275,7 +305,7 @@ def check_mesh_scale(scale) -> float:
     lo, hi = MESH_SCALE_RANGE
     if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not math.isfinite(scale) \
             or not lo <= scale <= hi:
-        raise IosgError(f"mesh scale {scale!r} is not a finite number between {lo:g} and {hi:g}",
+        raise IosgError(f"mesh scale {quote(scale)} is not a finite number between {lo:g} and {hi:g}",
                         source="--mesh-scale", fix="give a factor such as 1 (the default: file units are detected)")
     return float(scale)
 
@@ -312,7 +342,7 @@ def _case_error(exc: SceneError, case: GtiCase, ws: Workspace) -> SceneError:
                    f"{ws.x[1] - X_OFFSET:g}], y [{ws.y[0]:g}, {ws.y[1]:g}]")
         fix = (f"the case's x and y must lie in the workspace (x in that simulator's frame, {X_OFFSET:g} "
                "less than ours): move the object or fix the number")
-    elif what and what != "position":
+    elif what and what != "position" and not message.startswith(f"{what} "):
         message = f"{what}: {message}"
     return SceneError(message, source=str(case.path), field=f"line {o.line}", fix=fix)
 
@@ -329,7 +359,7 @@ def import_gti_cases(cases: list[GtiCase], mesh_dir: str | Path, options: Import
     mesh_dir = Path(mesh_dir)
     scale = check_mesh_scale(options.mesh_scale)
     if options.task not in TASKS:
-        raise SceneError(f"unknown task {options.task!r}", source="--task", fix=f"use one of: {', '.join(TASKS)}")
+        raise SceneError(f"unknown task {quote(options.task)}", source="--task", fix=f"use one of: {', '.join(TASKS)}")
     files = mesh_files(cases, mesh_dir)
     targets = [choose_target(case, options.target) for case in cases]
     given = _given_frames(options.mesh_frames, cases, mesh_dir, scale)

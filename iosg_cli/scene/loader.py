@@ -5,6 +5,7 @@ from __future__ import annotations
 import difflib
 import glob
 import math
+from collections import Counter
 from dataclasses import asdict, fields
 from pathlib import Path
 from typing import Any
@@ -13,6 +14,8 @@ import yaml
 
 from iosg_cli.errors import IosgError, SceneError
 from iosg_cli.scene.colors import parse_color
+from iosg_cli.scene.quote import quote
+from iosg_cli.scene.safe_yaml import load_yaml_file
 from iosg_cli.scene.schema import TASKS, GeneratorSpec, JitterSpec, ObjectSpec, ReferenceSpec, Scene
 from iosg_cli.sim.camera import CameraSpec
 from iosg_cli.sim.shapes import SHAPES
@@ -36,9 +39,10 @@ class YamlSection:
         unknown = [k for k in data if k not in allowed]
         if unknown:
             key = unknown[0]
-            close = difflib.get_close_matches(str(key), allowed, n=1)
+            name = key if isinstance(key, str) and len(key) <= 40 else quote(key, 40)
+            close = difflib.get_close_matches(name, allowed, n=1)
             hint = f"did you mean '{close[0]}'?" if close else f"allowed fields: {', '.join(allowed)}"
-            raise self.error(f"unknown field '{key}'", f"remove it or rename it; {hint}", field=self.sub(str(key)))
+            raise self.error(f"unknown field '{name}'", f"remove it or rename it; {hint}", field=self.sub(name))
 
     def sub(self, key: str | int) -> str:
         if isinstance(key, int):
@@ -61,13 +65,13 @@ class YamlSection:
         value = self.data[key]
         kind = "an integer" if integer else "a number"
         if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
-            raise self.error(f"must be {kind}, got {value!r}", f"write {kind}", field=self.sub(key))
-        if not math.isfinite(value):
-            raise self.error(f"must be finite, got {value!r}", f"write {kind}", field=self.sub(key))
+            raise self.error(f"must be {kind}, got {quote(value)}", f"write {kind}", field=self.sub(key))
+        if not _finite(value):
+            raise self.error(f"must be finite, got {quote(value)}", f"write {kind}", field=self.sub(key))
         if (lo is not None and value < lo) or (hi is not None and value > hi):
             rng = f"between {lo} and {hi}" if lo is not None and hi is not None else (
                 f">= {lo}" if lo is not None else f"<= {hi}")
-            raise self.error(f"{value} is out of range", f"use a value {rng}", field=self.sub(key))
+            raise self.error(f"{quote(value)} is out of range", f"use a value {rng}", field=self.sub(key))
         return value
 
     def vector(self, key: str, n: int, default=None):
@@ -75,8 +79,8 @@ class YamlSection:
             return default
         value = self.data[key]
         if (not isinstance(value, (list, tuple)) or len(value) != n or
-                not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)):
-            raise self.error(f"must be a list of {n} numbers, got {value!r}",
+                not all(isinstance(v, (int, float)) and not isinstance(v, bool) and _finite(v) for v in value)):
+            raise self.error(f"must be a list of {n} numbers, got {quote(value)}",
                              f"write [{', '.join(['0.0'] * n)}]", field=self.sub(key))
         return tuple(float(v) for v in value)
 
@@ -84,10 +88,10 @@ class YamlSection:
         if not self.has(key):
             return default
         value = self.data[key]
-        if value not in options:
-            close = difflib.get_close_matches(str(value), options, n=1)
+        if not isinstance(value, str) or value not in options:
+            close = difflib.get_close_matches(value, options, n=1) if isinstance(value, str) and len(value) < 80 else []
             hint = f" (did you mean '{close[0]}'?)" if close else ""
-            raise self.error(f"unknown value {value!r}{hint}", f"use one of: {', '.join(options)}",
+            raise self.error(f"unknown value {quote(value)}{hint}", f"use one of: {', '.join(options)}",
                              field=self.sub(key))
         return value
 
@@ -96,7 +100,8 @@ class YamlSection:
             return default
         value = self.data[key]
         if not isinstance(value, str) or not value:
-            raise self.error(f"must be a non-empty string, got {value!r}", "write a text value", field=self.sub(key))
+            raise self.error(f"must be a non-empty string, got {quote(value)}", "write a text value",
+                             field=self.sub(key))
         return value
 
     def boolean(self, key: str, default=False):
@@ -104,7 +109,7 @@ class YamlSection:
             return default
         value = self.data[key]
         if not isinstance(value, bool):
-            raise self.error(f"must be true or false, got {value!r}", "write true or false", field=self.sub(key))
+            raise self.error(f"must be true or false, got {quote(value)}", "write true or false", field=self.sub(key))
         return value
 
     def color(self, key: str, value=None):
@@ -118,24 +123,54 @@ class YamlSection:
 _Section = YamlSection
 
 
+def _finite(value) -> bool:
+    """A finite float, or an int a float can hold (``math.isfinite`` overflows on huge ints)."""
+    if isinstance(value, int):
+        return abs(value) < 1e300
+    return math.isfinite(value)
+
+
 def _field_names(cls) -> tuple[str, ...]:
     return tuple(f.name for f in fields(cls))
 
 
 def _resolve_file(section: _Section, key: str, base: Path, what: str) -> str:
     raw = section.string(key)
-    path = Path(raw).expanduser()
-    if not path.is_absolute():
-        path = (base / path)
+    fix = (f"give a path to an existing {what} file (relative paths start at the scene's folder; "
+           "'pybullet_data:NAME' reaches the files shipped with pybullet)")
+    try:
+        path = _file_path(raw, base)
+        if path.is_dir():
+            raise section.error(f"{quote(str(path))} is a folder, not a {what} file", fix, field=section.sub(key))
+        if not path.is_file():
+            raise section.error(f"{what} file not found: {quote(str(path), 200)}", fix, field=section.sub(key))
+        return str(path.resolve())
+    except (OSError, RuntimeError, ValueError) as exc:   # a name too long, '~nobody/x', a NUL byte
+        raise section.error(f"cannot use the path {quote(raw)} ({exc.strerror if isinstance(exc, OSError) else exc})",
+                            fix, field=section.sub(key)) from None
+
+
+def _file_path(raw: str, base: Path) -> Path:
+    """A file name of the scene as a path: relative to ``base``, or in pybullet's data folder."""
     if raw.startswith("pybullet_data:"):
         import pybullet_data
 
-        path = Path(pybullet_data.getDataPath()) / raw.split(":", 1)[1]
-    if not path.is_file():
-        raise section.error(f"{what} file not found: {path}",
-                            f"give a path to an existing {what} file (relative paths start at the scene's folder; "
-                            "'pybullet_data:NAME' reaches the files shipped with pybullet)", field=section.sub(key))
-    return str(path.resolve())
+        return Path(pybullet_data.getDataPath()) / raw.split(":", 1)[1]
+    path = Path(raw).expanduser()
+    return path if path.is_absolute() else base / path
+
+
+def _check_mesh(section: _Section, path: str) -> None:
+    """Load the mesh as the simulator will (cached by content) and refuse one it cannot use."""
+    from iosg_cli.errors import SimulationError
+    from iosg_cli.sim.meshes import check_mesh
+
+    try:
+        check_mesh(path)
+    except SimulationError as exc:
+        text = exc.message
+        text = f"mesh {path} {text[len('the mesh '):]}" if text.startswith("the mesh ") else f"mesh {path}: {text}"
+        raise section.error(text, exc.fix or "", field=section.sub("mesh")) from None
 
 
 def _texture(section: _Section, key: str, base: Path) -> TextureSpec | None:
@@ -153,7 +188,7 @@ def _texture(section: _Section, key: str, base: Path) -> TextureSpec | None:
     if kind == "image" and path is None:
         raise sec.error("texture kind 'image' needs a path", "add 'path: my_texture.png'", field=sec.sub("path"))
     return TextureSpec(kind=kind, colors=colors, scale=int(sec.number("scale", 8, lo=1, hi=64, integer=True)),
-                       seed=int(sec.number("seed", 0, integer=True)), path=path)
+                       seed=int(sec.number("seed", 0, lo=0, hi=2**32 - 1, integer=True)), path=path)
 
 
 def _object(raw: Any, index: int, source: str, base: Path, ws: Workspace) -> ObjectSpec:
@@ -197,6 +232,8 @@ def _object(raw: Any, index: int, source: str, base: Path, ws: Workspace) -> Obj
             raise sec.error("quaternion has zero length", "write [x, y, z, w], e.g. [0, 0, 0, 1]", field=sec.sub("quaternion"))
         spec.quaternion = tuple(q / norm for q in quat)
     spec.scale = float(sec.number("scale", 1.0, lo=1e-4, hi=100.0))
+    if spec.mesh:
+        _check_mesh(sec, spec.mesh)
     spec.target = sec.boolean("target", False)
     spec.mass = sec.number("mass", None, lo=1e-4, hi=10.0)
     spec.friction = sec.number("friction", None, lo=0.0, hi=5.0)
@@ -217,7 +254,7 @@ def _generator(raw: Any, source: str) -> GeneratorSpec:
             if key == "shapes":
                 bad = [v for v in value if v not in SHAPES]
                 if bad:
-                    raise sec.error(f"unknown shape {bad[0]!r}", f"use shapes from: {', '.join(SHAPES)}", field=sec.sub(key))
+                    raise sec.error(f"unknown shape {quote(bad[0])}", f"use shapes from: {', '.join(SHAPES)}", field=sec.sub(key))
             if key.endswith("colors"):
                 for v in value:
                     sec.color(key, v)
@@ -234,17 +271,36 @@ def load_scene(path: str | Path) -> Scene:
     """Read and validate a scene YAML file."""
     path = Path(path)
     source = str(path)
+    if path.is_dir():
+        raise SceneError("is a folder, not a scene file", source=source,
+                         fix="give a scene file; 'iosg scenes validate FOLDER' checks every scene in a folder")
     if not path.is_file():
         raise SceneError("scene file not found", source=source,
                          fix="check the path; 'iosg scenes list' shows the shipped scenes")
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else None
-        raise SceneError(f"not valid YAML: {getattr(exc, 'problem', exc)}", source=source, field=where,
-                         fix="fix the YAML syntax (indentation, colons, brackets)") from None
-    return scene_from_dict(data, path)
+    return scene_from_dict(load_yaml_file(path), path)
+
+
+def _check_camera(sec: _Section, camera: CameraSpec) -> None:
+    """Refuse a camera without a viewing direction or with an empty depth range."""
+    if math.dist(camera.eye, camera.target) < 1e-6:
+        raise sec.error("'eye' and 'target' are the same point", "put the camera's eye away from the point it looks at",
+                        field=sec.sub("target"))
+    if not math.isfinite(math.dist(camera.eye, camera.target)) or max(map(abs, camera.eye + camera.target)) > 100:
+        raise sec.error("'eye' or 'target' is more than 100 m away", "give eye and target in metres near the table",
+                        field=sec.sub("eye"))
+    if camera.near >= camera.far:
+        raise sec.error(f"near {camera.near:g} is not below far {camera.far:g}", "write near < far (metres)",
+                        field=sec.sub("far"))
+
+
+def _description(top: _Section) -> str:
+    """The scene's description: text (or left out)."""
+    value = top.get("description", "")
+    if not isinstance(value, str):
+        raise top.error(f"must be text, got {quote(value)}",
+                        "write 'description: some words' (quote it, e.g. \"...\", if it holds a colon or brackets)",
+                        field="description")
+    return value
 
 
 def scene_from_dict(data: Any, path: Path | None = None) -> Scene:
@@ -258,7 +314,7 @@ def scene_from_dict(data: Any, path: Path | None = None) -> Scene:
         raise top.error(f"unsupported scene version {version}", "this iosg reads version 1", field="version")
     scene = Scene(name=top.string("name", path.stem if path else "scene"), source=path)
     scene.task = top.choice("task", TASKS, "coordination")
-    scene.description = top.get("description", "") or ""
+    scene.description = _description(top)
     scene.max_motions = top.number("max_motions", None, lo=1, hi=200, integer=True)
     if top.has("workspace"):
         sec = _Section(top.data["workspace"], "workspace", source, _field_names(Workspace))
@@ -279,6 +335,7 @@ def scene_from_dict(data: Any, path: Path | None = None) -> Scene:
             width=int(sec.number("width", d.width, lo=32, hi=4096, integer=True)),
             height=int(sec.number("height", d.height, lo=32, hi=4096, integer=True)),
             near=float(sec.number("near", d.near, lo=1e-3, hi=1.0)), far=float(sec.number("far", d.far, lo=0.1, hi=20)))
+        _check_camera(sec, scene.camera)
         try:
             scene.camera.info()
         except ValueError as exc:
@@ -313,10 +370,10 @@ def scene_from_dict(data: Any, path: Path | None = None) -> Scene:
     if scene.objects and not targets and scene.generator is None:
         raise top.error("no object is marked as target", "add 'target: true' to the object to find and grasp",
                         field="objects")
-    names = [o.name for o in scene.objects]
-    dup = next((n for n in names if names.count(n) > 1), None)
+    counts = Counter(o.name for o in scene.objects)
+    dup = next((n for n, c in counts.items() if c > 1), None)
     if dup:
-        raise top.error(f"object name {dup!r} is used twice", "give every object its own name", field="objects")
+        raise top.error(f"object name {quote(dup)} is used twice", "give every object its own name", field="objects")
     return scene
 
 

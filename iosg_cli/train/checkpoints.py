@@ -17,7 +17,7 @@ import torch
 from safetensors.torch import load_file, save_file
 
 from iosg_cli.errors import IosgError
-from iosg_cli.fileio import atomic_write_text
+from iosg_cli.fileio import atomic_write_text, give_ordinary_modes
 
 
 def optimizer_tensors(optimizer: torch.optim.Optimizer) -> tuple[dict, dict]:
@@ -45,6 +45,7 @@ def save_run_checkpoint(run_dir: Path, step: int, save_model, optimizer, trainer
         tensors["rng.torch"] = torch.get_rng_state()
         save_file(tensors, str(tmp / "optimizer.safetensors"))
         (tmp / "trainer_state.json").write_text(json.dumps({**trainer_state, "optimizer": scalars}, indent=1))
+        give_ordinary_modes(tmp)          # mkdtemp makes 0700 and safetensors 0600: a plain mkdir / open()'s modes
         final = ckpt_root / f"{step:08d}"
         if final.exists():
             shutil.rmtree(final)

@@ -10,16 +10,13 @@ place, so it appears whole or not at all. Importing this module does not load to
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from iosg_cli.errors import IosgError
-from iosg_cli.fileio import (check_replaceable_folder, current_umask, is_within, json_text,
-                             move_folder_into_place)
+from iosg_cli.fileio import (check_replaceable_folder, discard_folder, give_ordinary_modes, is_within, json_text,
+                             missing_folders, move_folder_into_place, new_folder_beside)
 from iosg_cli.models.bundle import BUNDLE_FOLDERS as FOLDERS, VARIANTS
 
 
@@ -60,9 +57,8 @@ def write_outputs(out: Path, results: dict, meta: dict, replace: bool) -> dict:
     from iosg_cli.evaluation.roc import roc_figure
     from iosg_cli.models.coordinator import save_coordinator
 
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.train-"))
-    os.chmod(tmp, 0o777 & ~current_umask())
+    made = missing_folders(out)
+    tmp = new_folder_beside(out, "train")
     report = {"command": COMMAND, **meta, "results": {}}
     try:
         for variant, (model, metrics) in results.items():
@@ -73,10 +69,9 @@ def write_outputs(out: Path, results: dict, meta: dict, replace: bool) -> dict:
                                 labels=metrics["val_labels"])
             report["results"][variant] = {k: v for k, v in metrics.items() if k not in ARRAYS}
         (tmp / METRICS_FILE).write_text(json_text(report))
-        for file in tmp.rglob("*"):          # ordinary modes (the checkpoint writer makes some files 0600)
-            os.chmod(file, (0o777 if file.is_dir() else 0o666) & ~current_umask())
+        give_ordinary_modes(tmp)             # ordinary modes (the checkpoint writer makes some files 0600)
         move_folder_into_place(tmp, out, replace)
     except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
+        discard_folder(tmp, made)
         raise
     return report

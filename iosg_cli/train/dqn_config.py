@@ -188,7 +188,7 @@ def check_config(cfg: DQNTrainConfig, source: str = "training config", base: Pat
             registry.get(name)
         except IosgError as exc:
             raise IosgError(exc.message, source=source, field=field_name,
-                            fix=f"use one of: {', '.join(registry.names())}") from None
+                            fix=exc.fix or f"use one of: {', '.join(registry.names())}") from None
     for k, stage in enumerate(cfg.stages):
         training_scene_file(stage.scene, base, source, f"stages[{k}].scene")
 

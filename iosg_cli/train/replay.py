@@ -19,14 +19,13 @@ restores them so that sampling continues exactly as without the round trip.
 
 from __future__ import annotations
 
-import os
-import tempfile
 import zipfile
 from pathlib import Path
 
 import numpy as np
 
 from iosg_cli.errors import IosgError
+from iosg_cli.fileio import atomic_writer
 
 FORMAT_VERSION = 1
 STATE_KEYS = ("state", "next_state")
@@ -235,14 +234,8 @@ class PrioritizedReplay:
             arrays[f"field.{k}"] = v[: self._size]
         for k, v in self._states.items():
             arrays[f"state.{k}"] = v[used]
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as handle:
-                np.savez(handle, **arrays)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        with atomic_writer(path) as handle:         # a plain open()'s mode, not mkstemp's 0600
+            np.savez(handle, **arrays)
         return path
 
     @classmethod

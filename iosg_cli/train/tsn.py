@@ -12,8 +12,9 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
-from iosg_cli.data.dataset import ObjectCrops, load_split
+from iosg_cli.data.dataset import ObjectCrops, load_split, EmptySplitError
 from iosg_cli.errors import IosgError
+from iosg_cli.fileio import atomic_write_json
 from iosg_cli.models.tsn import TSN, TSNConfig, load_tsn, save_tsn
 from iosg_cli.train.checkpoints import last_checkpoint, restore_optimizer, save_run_checkpoint
 from iosg_cli.train.nway import run_episodes
@@ -124,8 +125,8 @@ def train_tsn(data_dir: str | Path, run_dir: str | Path, model_config: TSNConfig
     train = load_split(data_dir, "train")
     try:
         val = load_split(data_dir, "val")
-    except IosgError:
-        val = []                   # no validation split: train without validation
+    except EmptySplitError:
+        val = []                   # no validation split: train without validation (a damaged one is an error)
     last = last_checkpoint(run_dir) if resume else None
     if last is not None:
         model = load_tsn(last)
@@ -143,8 +144,8 @@ def train_tsn(data_dir: str | Path, run_dir: str | Path, model_config: TSNConfig
         step, history = state["step"], state["history"]
         rng.bit_generator.state = state["numpy_rng"]
     (run_dir).mkdir(parents=True, exist_ok=True)
-    (run_dir / "run.json").write_text(json.dumps({"model": model_config.to_dict(), "train": asdict(cfg),
-                                                  "data": str(data_dir)}, indent=1))
+    atomic_write_json(run_dir / "run.json", {"model": model_config.to_dict(), "train": asdict(cfg),
+                                             "data": str(data_dir)})
     t0 = time.perf_counter()
     while step < cfg.steps:
         model.train()

@@ -15,16 +15,15 @@ the input is always refused.
 from __future__ import annotations
 
 import json
-import os
 import re
 import shutil
-import tempfile
 from pathlib import Path
 
 import yaml
 
 from iosg_cli.errors import IosgError
-from iosg_cli.fileio import check_replaceable_folder, current_umask, is_within, move_folder_into_place
+from iosg_cli.fileio import (check_replaceable_folder, discard_folder, is_within, missing_folders,
+                             move_folder_into_place, new_folder_beside, remove_empty_folders)
 from iosg_cli.models.bundle import BUNDLE_FOLDERS
 from iosg_cli.train.checkpoints import last_checkpoint
 from iosg_cli.zoo.resolve import sha256_file
@@ -135,30 +134,30 @@ def _export(out: Path, inputs: list[Path], force: bool, write, check) -> Path:
     """Check ``out`` and the input, write into a new temporary folder beside ``out``, then rename it into place."""
     replace = check_export_target(out, inputs, force)
     check()
+    made = missing_folders(out)
     try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.export-"))   # a new folder of our own
-        os.chmod(tmp, 0o777 & ~current_umask())   # an ordinary folder once in place, not mkdtemp's 0700
+        tmp = new_folder_beside(out, "export")          # a new folder of our own, with an ordinary mode
     except OSError as exc:
+        remove_empty_folders(made)
         raise IosgError(f"cannot create {out} ({exc.strerror or exc})", source="--out",
                         fix="choose a writable location for the export") from None
     try:
         write(tmp)
         move_folder_into_place(tmp, out, replace)
     except OSError as exc:          # e.g. a still-training run dropped the checkpoint while it was copied
-        shutil.rmtree(tmp, ignore_errors=True)
+        discard_folder(tmp, made)
         raise IosgError(f"the export failed and was not written ({exc.strerror or exc}: {exc.filename})",
                         source="--out", fix="check free space and permissions; export a checkpoint the run keeps, "
                                             "or wait until it stops training") from None
     except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
+        discard_folder(tmp, made)
         raise
     return out
 
 
 def _write_export(ckpt: Path, run_dir: Path, tmp: Path, name: str, kind: str, license: str) -> None:
-    for f in WEIGHT_FILES:
-        shutil.copy2(ckpt / f, tmp / f)
+    for f in WEIGHT_FILES:                     # new files: the umask's mode, not the checkpoint's
+        shutil.copyfile(ckpt / f, tmp / f)
     state = json.loads((ckpt / "trainer_state.json").read_text()) if (ckpt / "trainer_state.json").is_file() else {}
     run = json.loads((run_dir / "run.json").read_text()) if (run_dir / "run.json").is_file() else {}
     vals = [h for h in state.get("history", []) if "val" in h]

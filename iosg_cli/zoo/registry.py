@@ -10,6 +10,7 @@ from pathlib import Path
 import yaml
 
 from iosg_cli.errors import IosgError
+from iosg_cli.fileio import is_within
 from iosg_cli.paths import shipped_dir
 
 KINDS = ("tsn", "dqn", "coordinator", "high-level", "bundle")
@@ -58,79 +59,136 @@ def _err(source, field_, message, fix):
     return IosgError(message, source=str(source), field=field_, fix=fix)
 
 
-def load_registry(path: str | Path | None = None) -> dict[str, ZooEntry]:
-    path = Path(path) if path else registry_path()
+def _read_registry(path: Path):
+    """The registry's YAML data; a missing, unreadable, non-UTF-8 or invalid file is a clear error."""
     if not path.is_file():
-        raise IosgError("zoo registry not found", source=str(path),
+        via = " (named by IOSG_ZOO_REGISTRY)" if os.environ.get("IOSG_ZOO_REGISTRY") else ""
+        raise IosgError(f"zoo registry not found{via}", source=str(path),
                         fix="set IOSG_ZOO_REGISTRY to a registry.yaml or reinstall iosg")
     try:
-        data = yaml.safe_load(path.read_text())
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise _err(path, None, f"not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start})",
+                   "save the registry as UTF-8") from None
+    except OSError as exc:
+        raise _err(path, None, f"cannot read the registry ({exc.strerror or exc})",
+                   "make the file readable, or point IOSG_ZOO_REGISTRY at another registry.yaml") from None
+    try:
+        return yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise _err(path, None, f"not valid YAML: {exc}", "fix the YAML syntax") from None
+
+
+def _bad_relative_path(rel) -> bool:
+    """True unless ``rel`` is a plain relative path that stays inside its folder (no '..', '.', '/' or '\\')."""
+    return (not isinstance(rel, str) or not rel or rel.startswith("/") or "\\" in rel or ":" in rel.split("/")[0]
+            or any(p in ("", ".", "..") for p in rel.split("/")))
+
+
+def _files(path: Path, where: str, raw) -> list[ZooFile]:
+    """The entry's ``files`` list, each a relative path inside the checkpoint folder and a sha256."""
+    if not isinstance(raw, list):
+        raise _err(path, f"{where}.files", f"files must be a list, got {type(raw).__name__} {raw!r}",
+                   "write 'files:' followed by '- {path: model.safetensors, sha256: ...}' lines")
+    files = []
+    for j, f in enumerate(raw):
+        fw = f"{where}.files[{j}]"
+        if not isinstance(f, dict) or set(f) != {"path", "sha256"}:
+            raise _err(path, fw, "each file needs exactly 'path' and 'sha256'", "write {path: model.safetensors, sha256: ...}")
+        if not SHA256.match(str(f["sha256"])):
+            raise _err(path, f"{fw}.sha256", f"not a sha256 hex digest: {f['sha256']!r}",
+                       "write the 64 lower-case hex digits of 'sha256sum FILE' (in quotes)")
+        if _bad_relative_path(f["path"]):
+            raise _err(path, f"{fw}.path", f"bad file path {f['path']!r}: it must stay inside the entry's folder",
+                       "give a relative path inside the checkpoint folder, without '..', such as model.safetensors "
+                       "or dqn/config.json")
+        if Path(f["path"]).suffix in (".bin", ".pt", ".pth", ".pkl", ".ckpt"):
+            raise _err(path, f"{fw}.path", "pickle files are not allowed in the zoo",
+                       "ship model.safetensors beside config.json")
+        files.append(ZooFile(f["path"], str(f["sha256"])))
+    return files
+
+
+def _check_needed(path: Path, where: str, kind: str, files: list[ZooFile]) -> None:
+    prefix = "dqn/" if kind == "bundle" else ""      # a bundle: dqn/ (+ coordinator folders), no top level
+    if not {f"{prefix}config.json", f"{prefix}model.safetensors"} <= {f.path for f in files}:
+        what = "a bundle needs dqn/config.json and dqn/model.safetensors" if prefix else \
+            "a checkpoint needs config.json and model.safetensors"
+        raise _err(path, f"{where}.files", what, "list both files with their sha256")
+
+
+def _hub(path: Path, where: str, h) -> HubSource | None:
+    if h is None:
+        return None
+    if not isinstance(h, dict) or "repo_id" not in h or not set(h) <= {"repo_id", "revision", "subfolder"}:
+        raise _err(path, f"{where}.hub", "hub needs 'repo_id' (and optional 'revision', 'subfolder')",
+                   "write {repo_id: org/name, revision: main}")
+    subfolder = h.get("subfolder") or ""
+    if subfolder and _bad_relative_path(str(subfolder).strip("/")):
+        raise _err(path, f"{where}.hub.subfolder", f"bad subfolder {subfolder!r}: it must stay inside the repo",
+                   "give a folder of the hub repo, without '..', such as tsn or models/tsn")
+    return HubSource(str(h["repo_id"]), str(h.get("revision", "main")), str(subfolder))
+
+
+def _shipped(path: Path, where: str, raw, files: list[ZooFile]) -> Path | None:
+    """The entry's shipped folder (beside the registry); a file in it may not lead outside it (a link)."""
+    if raw is None:
+        return None
+    shipped = (path.parent / str(raw)).resolve()
+    if not shipped.is_dir():
+        raise _err(path, f"{where}.shipped", f"shipped folder not found: {shipped}",
+                   "point 'shipped' at a folder beside the registry, or remove it")
+    for j, f in enumerate(files):
+        target = (shipped / f.path).resolve()
+        if not is_within(target, shipped):
+            raise _err(path, f"{where}.files[{j}].path", f"{shipped / f.path} leads outside the entry's folder "
+                       f"(to {target})", f"put the file itself in {shipped}, not a link to it")
+    return shipped
+
+
+def _entry(path: Path, k: int, raw, entries: dict) -> ZooEntry:
+    """One checked ``models[k]`` entry."""
+    where = f"models[{k}]"
+    if not isinstance(raw, dict):
+        raise _err(path, where, "each entry must be a mapping", "write 'name: ...', 'kind: ...' lines")
+    unknown = [key for key in raw if key not in ENTRY_FIELDS]
+    if unknown:
+        raise _err(path, f"{where}.{unknown[0]}", f"unknown field '{unknown[0]}'",
+                   f"allowed fields: {', '.join(ENTRY_FIELDS)}")
+    for key in ("name", "kind", "description", "files", "license", "command"):
+        if key not in raw or raw[key] in (None, "", []):
+            raise _err(path, f"{where}.{key}", f"missing '{key}'", f"add '{key}:' to the entry")
+    name = str(raw["name"])
+    if not re.match(r"^[a-z0-9][a-z0-9._-]*$", name):
+        raise _err(path, f"{where}.name", f"bad name {name!r}", "use lower-case letters, digits, '.', '_' and '-'")
+    if name in entries:
+        raise _err(path, f"{where}.name", f"name {name!r} is used twice", "give every entry its own name")
+    if not isinstance(raw["kind"], str) or raw["kind"] not in KINDS:
+        raise _err(path, f"{where}.kind", f"unknown kind {raw['kind']!r}", f"use one of: {', '.join(KINDS)}")
+    files = _files(path, where, raw["files"])
+    _check_needed(path, where, raw["kind"], files)
+    hub = _hub(path, where, raw.get("hub"))
+    shipped = _shipped(path, where, raw.get("shipped"), files)
+    if hub is None and shipped is None:
+        raise _err(path, where, "the entry says neither where it is shipped nor where it lives on the hub",
+                   "add 'shipped: FOLDER' and/or 'hub: {repo_id: ..., revision: ...}'")
+    metrics = raw.get("metrics") or {}
+    if not isinstance(metrics, dict):
+        raise _err(path, f"{where}.metrics", "metrics must be a mapping", "write 'metrics: {name: value}'")
+    return ZooEntry(name, raw["kind"], str(raw["description"]), files, str(raw["license"]), str(raw["command"]),
+                    metrics, hub, shipped)
+
+
+def load_registry(path: str | Path | None = None) -> dict[str, ZooEntry]:
+    """Every entry of the registry, checked: an error names the file, the entry's field and the fix."""
+    path = Path(path) if path else registry_path()
+    data = _read_registry(path)
     if not isinstance(data, dict) or not isinstance(data.get("models"), list):
         raise _err(path, "models", "the registry needs a 'models' list", "write 'models:' followed by '- name: ...' entries")
     entries: dict[str, ZooEntry] = {}
     for k, raw in enumerate(data["models"]):
-        where = f"models[{k}]"
-        if not isinstance(raw, dict):
-            raise _err(path, where, "each entry must be a mapping", "write 'name: ...', 'kind: ...' lines")
-        unknown = [key for key in raw if key not in ENTRY_FIELDS]
-        if unknown:
-            raise _err(path, f"{where}.{unknown[0]}", f"unknown field '{unknown[0]}'",
-                       f"allowed fields: {', '.join(ENTRY_FIELDS)}")
-        for key in ("name", "kind", "description", "files", "license", "command"):
-            if key not in raw or raw[key] in (None, "", []):
-                raise _err(path, f"{where}.{key}", f"missing '{key}'", f"add '{key}:' to the entry")
-        name = str(raw["name"])
-        if not re.match(r"^[a-z0-9][a-z0-9._-]*$", name):
-            raise _err(path, f"{where}.name", f"bad name {name!r}", "use lower-case letters, digits, '.', '_' and '-'")
-        if name in entries:
-            raise _err(path, f"{where}.name", f"name {name!r} is used twice", "give every entry its own name")
-        if raw["kind"] not in KINDS:
-            raise _err(path, f"{where}.kind", f"unknown kind {raw['kind']!r}", f"use one of: {', '.join(KINDS)}")
-        files = []
-        for j, f in enumerate(raw["files"]):
-            fw = f"{where}.files[{j}]"
-            if not isinstance(f, dict) or set(f) != {"path", "sha256"}:
-                raise _err(path, fw, "each file needs exactly 'path' and 'sha256'", "write {path: model.safetensors, sha256: ...}")
-            if not SHA256.match(str(f["sha256"])):
-                raise _err(path, f"{fw}.sha256", f"not a sha256 hex digest: {f['sha256']!r}",
-                           "write the 64 lower-case hex digits of 'sha256sum FILE'")
-            rel = str(f["path"])
-            if not rel or rel.startswith("/") or "\\" in rel or any(p in ("", ".", "..") for p in rel.split("/")):
-                raise _err(path, f"{fw}.path", f"bad file path {rel!r}",
-                           "give a path inside the checkpoint folder, such as model.safetensors or dqn/config.json")
-            if Path(f["path"]).suffix in (".bin", ".pt", ".pth", ".pkl", ".ckpt"):
-                raise _err(path, f"{fw}.path", "pickle files are not allowed in the zoo",
-                           "ship model.safetensors beside config.json")
-            files.append(ZooFile(str(f["path"]), str(f["sha256"])))
-        prefix = "dqn/" if raw["kind"] == "bundle" else ""      # a bundle: dqn/ (+ coordinator folders), no top level
-        needed = {f"{prefix}config.json", f"{prefix}model.safetensors"}
-        if not needed <= {f.path for f in files}:
-            what = "a bundle needs dqn/config.json and dqn/model.safetensors" if prefix else \
-                "a checkpoint needs config.json and model.safetensors"
-            raise _err(path, f"{where}.files", what, "list both files with their sha256")
-        hub = None
-        if raw.get("hub") is not None:
-            h = raw["hub"]
-            if not isinstance(h, dict) or "repo_id" not in h or not set(h) <= {"repo_id", "revision", "subfolder"}:
-                raise _err(path, f"{where}.hub", "hub needs 'repo_id' (and optional 'revision', 'subfolder')",
-                           "write {repo_id: org/name, revision: main}")
-            hub = HubSource(str(h["repo_id"]), str(h.get("revision", "main")), str(h.get("subfolder", "") or ""))
-        shipped = None
-        if raw.get("shipped") is not None:
-            shipped = (path.parent / str(raw["shipped"])).resolve()
-            if not shipped.is_dir():
-                raise _err(path, f"{where}.shipped", f"shipped folder not found: {shipped}",
-                           "point 'shipped' at a folder beside the registry, or remove it")
-        if hub is None and shipped is None:
-            raise _err(path, where, "the entry says neither where it is shipped nor where it lives on the hub",
-                       "add 'shipped: FOLDER' and/or 'hub: {repo_id: ..., revision: ...}'")
-        metrics = raw.get("metrics") or {}
-        if not isinstance(metrics, dict):
-            raise _err(path, f"{where}.metrics", "metrics must be a mapping", "write 'metrics: {name: value}'")
-        entries[name] = ZooEntry(name, raw["kind"], str(raw["description"]), files, str(raw["license"]),
-                                 str(raw["command"]), metrics, hub, shipped)
+        entry = _entry(path, k, raw, entries)
+        entries[entry.name] = entry
     return entries
 
 

@@ -43,14 +43,25 @@ def _hub_filename(entry: ZooEntry, path: str) -> str:
     return f"{entry.hub.subfolder.strip('/')}/{path}" if entry.hub and entry.hub.subfolder else path
 
 
+def _restore_fix(entry: ZooEntry, where: str) -> str:
+    """How to get a good copy back: a shipped file comes with iosg, a cached one from the hub."""
+    if where == "shipped":
+        return "restore the file (reinstall iosg to restore a shipped checkpoint)"
+    return f"restore the file, or run 'iosg zoo pull {entry.name}' to fetch a good copy"
+
+
 def check_hashes(entry: ZooEntry, files: dict[str, Path], where: str) -> None:
+    """Raise a clear error unless every file's sha256 is the registry's."""
     for f in entry.files:
-        actual = sha256_file(files[f.path])
+        try:
+            actual = sha256_file(files[f.path])
+        except OSError as exc:
+            raise IosgError(f"cannot read {f.path} ({where}: {exc.strerror or exc})", source=str(files[f.path]),
+                            fix=_restore_fix(entry, where)) from None
         if actual != f.sha256:
             raise IosgError(f"sha256 of {f.path} is {actual[:16]}..., the registry says {f.sha256[:16]}... "
                             f"({where}); the file was changed or corrupted, so it is not loaded",
-                            source=str(files[f.path]), fix=f"restore the file, or run 'iosg zoo pull {entry.name}' "
-                                                            "to fetch a good copy")
+                            source=str(files[f.path]), fix=_restore_fix(entry, where))
 
 
 def shipped_files(entry: ZooEntry) -> dict[str, Path] | None:
@@ -83,7 +94,13 @@ def download(entry: ZooEntry, revision: str | None = None,
     from huggingface_hub import hf_hub_download
 
     if entry.hub is None:
-        raise IosgError(f"{entry.name} is not on the hub and its shipped files are missing",
+        if shipped_files(entry) is not None:
+            raise IosgError(f"{entry.name} is shipped with iosg and has no hub copy, so there is no revision "
+                            f"{revision!r} to download", source="--revision",
+                            fix="leave --revision out: 'iosg zoo verify' checks the shipped files")
+        missing = [f.path for f in entry.files if entry.shipped is None or not (entry.shipped / f.path).is_file()]
+        raise IosgError(f"{entry.name} is not on the hub and its shipped files are missing "
+                        f"({', '.join(missing)} in {entry.shipped})",
                         fix="reinstall iosg to restore the shipped checkpoint")
     if offline():
         raise IosgError(f"HF_HUB_OFFLINE is set and {entry.name} is not in the cache ({hub_cache_dir()})",

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, field
 
 from iosg_cli.models.bundle import VARIANTS
+from iosg_cli.models.config_checks import ConfigFieldError, check_choice, check_int, check_number, check_number_list
 
 N_FEATURES = 5
+SIZE_RANGES = {"crop_size": (9, 255), "feature_width": (1, 4096), "trunk_width": (1, 512), "head_width": (1, 4096)}
 
 
 def _unit() -> list[float]:
@@ -39,29 +40,20 @@ class CoordinatorConfig:
     tau: float = 0.5
 
     def validate(self) -> "CoordinatorConfig":
+        """Check every field's type and range (ConfigFieldError names the field)."""
         if self.type != "iosg-coordinator":
-            raise ValueError(f"config type is {self.type!r}, expected 'iosg-coordinator'")
-        if self.variant not in VARIANTS:
-            raise ValueError(f"variant must be one of {', '.join(VARIANTS)}, got {self.variant!r}")
-        for name in ("crop_size", "feature_width", "trunk_width", "head_width"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"{name} must be a positive integer, got {value!r}")
-        if self.crop_size < 9:
-            raise ValueError(f"crop_size must be at least 9, got {self.crop_size}")
-        for name in ("feature_mean", "feature_std"):
-            values = getattr(self, name)
-            if (not isinstance(values, (list, tuple)) or len(values) != N_FEATURES
-                    or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values)):
-                raise ValueError(f"{name} must be {N_FEATURES} finite numbers, got {values!r}")
+            raise ConfigFieldError("type", f"is {self.type!r}, expected 'iosg-coordinator'",
+                                   "set type to 'iosg-coordinator'")
+        check_choice("variant", self.variant, VARIANTS)
+        for name, (low, high) in SIZE_RANGES.items():
+            check_int(name, getattr(self, name), low, high)
+        self.feature_mean = check_number_list("feature_mean", self.feature_mean, N_FEATURES)
+        self.feature_std = check_number_list("feature_std", self.feature_std, N_FEATURES)
         if any(v <= 0 for v in self.feature_std):
-            raise ValueError(f"feature_std must be positive, got {self.feature_std!r}")
-        if not (isinstance(self.depth_scale, (int, float)) and self.depth_scale > 0):
-            raise ValueError(f"depth_scale must be positive, got {self.depth_scale!r}")
-        if not (isinstance(self.tau, (int, float)) and math.isfinite(self.tau)):
-            raise ValueError(f"tau must be a finite number, got {self.tau!r}")
-        self.feature_mean = [float(v) for v in self.feature_mean]
-        self.feature_std = [float(v) for v in self.feature_std]
+            raise ConfigFieldError("feature_std", f"must be positive, got {self.feature_std!r}",
+                                   f"set feature_std to {N_FEATURES} positive numbers")
+        self.depth_scale = check_number("depth_scale", self.depth_scale, 0.0, 10.0, low_open=True)
+        self.tau = check_number("tau", self.tau, 0.0, 1.0)
         return self
 
     @property

@@ -4,11 +4,14 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+from iosg_cli.models.config_checks import ConfigFieldError, check_choice, check_int, check_int_list
 from iosg_cli.types import DEFAULT_NUM_ROTATIONS
 
 TRUNKS = ("fcn", "resnet")
 NORMS = ("none", "group")
 CONFIG_TYPE = "iosg-dqn"
+IN_CHANNELS = 5                          # S, R, G, B, D (build_state)
+SIZE_RANGES = {"num_rotations": (1, 128), "heightmap_size": (8, 4096), "width": (4, 512), "rotate_stride": (1, 16)}
 
 
 @dataclass
@@ -30,7 +33,7 @@ class DQNConfig:
     """
 
     type: str = CONFIG_TYPE
-    in_channels: int = 5                 # S, R, G, B, D (see build_state)
+    in_channels: int = IN_CHANNELS       # S, R, G, B, D (see build_state)
     num_rotations: int = DEFAULT_NUM_ROTATIONS   # K; rotation r has yaw theta = r * 2 pi / K
     heightmap_size: int = 224            # the size it was built and benchmarked for; forward takes any H x W
     trunk: str = "fcn"                   # fcn (CPU default) or resnet (heavier, for a GPU)
@@ -41,23 +44,18 @@ class DQNConfig:
     norm: str = "none"                   # none or group (GroupNorm); resnet always uses group
 
     def validate(self) -> "DQNConfig":
+        """Check every field's type and range (ConfigFieldError names the field)."""
         if self.type != CONFIG_TYPE:
-            raise ValueError(f"config type is {self.type!r}, expected {CONFIG_TYPE!r}")
+            raise ConfigFieldError("type", f"is {self.type!r}, expected {CONFIG_TYPE!r}", f"set type to {CONFIG_TYPE!r}")
         for field, options in (("trunk", TRUNKS), ("norm", NORMS)):
-            if getattr(self, field) not in options:
-                raise ValueError(f"{field} must be one of {', '.join(options)}, got {getattr(self, field)!r}")
-        for field in ("in_channels", "num_rotations", "heightmap_size", "width", "rotate_stride"):
-            value = getattr(self, field)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"{field} must be a positive integer, got {value!r}")
-        if self.width < 4:
-            raise ValueError(f"width must be at least 4, got {self.width}")
-        self.dilations = tuple(self.dilations)
-        self.resnet_blocks = tuple(self.resnet_blocks)
-        if not all(isinstance(d, int) and d >= 1 for d in self.dilations):
-            raise ValueError(f"dilations must be positive integers, got {list(self.dilations)}")
-        if len(self.resnet_blocks) != 3 or not all(isinstance(n, int) and n >= 1 for n in self.resnet_blocks):
-            raise ValueError(f"resnet_blocks must be three positive integers, got {list(self.resnet_blocks)}")
+            check_choice(field, getattr(self, field), options)
+        if type(self.in_channels) is not int or self.in_channels != IN_CHANNELS:
+            raise ConfigFieldError("in_channels", f"must be {IN_CHANNELS} (S, R, G, B, D), got {self.in_channels!r}",
+                                   f"set in_channels to {IN_CHANNELS}")
+        for field, (low, high) in SIZE_RANGES.items():
+            check_int(field, getattr(self, field), low, high)
+        self.dilations = check_int_list("dilations", self.dilations, 1, 64, range(0, 17))
+        self.resnet_blocks = check_int_list("resnet_blocks", self.resnet_blocks, 1, 32, range(3, 4))
         return self
 
     @property

@@ -4,9 +4,12 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+from iosg_cli.models.config_checks import ConfigFieldError, check_choice, check_int
+
 INPUT_MODES = ("crop-rgbd", "rgbd", "rgb")
 LOSSES = ("both", "bce", "triplet")
 ARCHS = ("resnet18", "resnet50")
+SIZE_RANGES = {"width": (1, 512), "embed_dim": (1, 4096), "relation_hidden": (1, 8192), "crop_size": (8, 512)}
 
 
 @dataclass
@@ -28,13 +31,16 @@ class TSNConfig:
         return 3 if self.input_mode == "rgb" else 4
 
     def validate(self) -> "TSNConfig":
-        for field, options in (("input_mode", INPUT_MODES), ("loss", LOSSES), ("arch", ARCHS)):
-            if getattr(self, field) not in options:
-                raise ValueError(f"{field} must be one of {', '.join(options)}, got {getattr(self, field)!r}")
-        if self.reference_views not in (1, 4, 8):
-            raise ValueError(f"reference_views must be 1, 4 or 8, got {self.reference_views!r}")
+        """Check every field's type and range (ConfigFieldError names the field)."""
         if self.type != "tsn":
-            raise ValueError(f"config type is {self.type!r}, expected 'tsn'")
+            raise ConfigFieldError("type", f"is {self.type!r}, expected 'tsn'", "set type to 'tsn'")
+        for field, options in (("input_mode", INPUT_MODES), ("loss", LOSSES), ("arch", ARCHS)):
+            check_choice(field, getattr(self, field), options)
+        for field, (low, high) in SIZE_RANGES.items():
+            check_int(field, getattr(self, field), low, high)
+        if type(self.reference_views) is not int or self.reference_views not in (1, 4, 8):
+            raise ConfigFieldError("reference_views", f"must be 1, 4 or 8, got {self.reference_views!r}",
+                                   "set reference_views to 1, 4 or 8")
         return self
 
     def to_dict(self) -> dict:
