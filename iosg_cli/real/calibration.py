@@ -155,15 +155,9 @@ def load_calibration(path: str | Path) -> Calibration:
     if not path.is_file():
         raise CalibrationError("calibration file not found", source=source,
                                fix="check the path; 'iosg calibrate sim --out FILE' writes an example to start from")
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except UnicodeDecodeError:
-        raise CalibrationError("not a text file", source=source, fix="give the calibration YAML file") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else None
-        raise CalibrationError(f"not valid YAML: {getattr(exc, 'problem', exc)}", source=source, field=where,
-                               fix="fix the YAML syntax (indentation, colons, brackets)") from None
+    from iosg_cli.scene.safe_yaml import load_yaml_file
+
+    data = load_yaml_file(path, "calibration", error=CalibrationError)    # bounded: size, nesting, aliases, UTF-8
     return calibration_from_dict(data, source)
 
 
@@ -223,8 +217,7 @@ def _pose(sec: _Section) -> np.ndarray:
     if sec.has("matrix"):
         m = sec.get("matrix")
         ok = (isinstance(m, list) and len(m) in (3, 4) and all(isinstance(r, list) and len(r) == 4 for r in m)
-              and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-                      for r in m for v in r))
+              and all(_finite_number(v) for r in m for v in r))
         if not ok:
             raise sec.error("must be 3 or 4 rows of 4 numbers", "write the 4x4 camera-to-robot matrix row by row",
                             field=sec.sub("matrix"))
@@ -257,6 +250,16 @@ def _pose(sec: _Section) -> np.ndarray:
     return pose
 
 
+def _finite_number(value) -> bool:
+    """A real number (not a bool) that a float holds and is finite (a 400-digit integer is not)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:
+        return False
+
+
 def quaternion_matrix(q) -> np.ndarray:
     """Rotation matrix of a unit quaternion (x, y, z, w)."""
     x, y, z, w = (float(v) for v in q)
@@ -284,6 +287,9 @@ def _workspace(top: _Section, source: str, table: float) -> Workspace:
     ws = Workspace(x, y, (table, table + height), res)
     for key, span in (("x", x[1] - x[0]), ("y", y[1] - y[0])):
         cells = span / res
+        if not math.isfinite(cells) or cells > 1e6:
+            raise sec.error(f"the {key} span {span:.4g} m is far too large", "give the workspace in metres, e.g. "
+                            "x: [0.276, 0.724]", field=sec.sub(key))
         if abs(cells - round(cells)) > 1e-6 * max(1.0, cells):
             raise sec.error(f"the {key} span {span:.4f} m is not a whole number of {res} m cells",
                             "make x and y spans multiples of the resolution (the default: 0.448 m at 0.002 m)",

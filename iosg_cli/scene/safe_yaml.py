@@ -142,40 +142,41 @@ def parse_yaml_text(text: str) -> Any:
         loader.dispose()
 
 
-def read_text_file(path: Path, what: str = "scene", limit: int = MAX_FILE_BYTES) -> str:
-    """A file's text as UTF-8, refused with a clear ``SceneError`` when too large, unreadable or binary."""
+def read_text_file(path: Path, what: str = "scene", limit: int = MAX_FILE_BYTES, error=SceneError) -> str:
+    """A file's text as UTF-8, refused with a clear ``error`` (a SceneError) when too large, unreadable or binary."""
     source = str(path)
     try:
         size = path.stat().st_size
         if size > limit:
-            raise SceneError(f"the file is {size / 1e6:.1f} MB, over the {limit / 1e6:.0f} MB limit for a {what} file",
+            raise error(f"the file is {size / 1e6:.1f} MB, over the {limit / 1e6:.0f} MB limit for a {what} file",
                              source=source, fix=f"give the {what} file itself (a {what} file is a few kB of text)")
         data = path.read_bytes()
     except OSError as exc:
-        raise SceneError(f"cannot read the file ({exc.strerror or exc})", source=source,
+        raise error(f"cannot read the file ({exc.strerror or exc})", source=source,
                          fix="check the path and its permissions") from None
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise SceneError(f"not a text file: byte 0x{data[exc.start]:02x} at offset {exc.start} is not UTF-8",
+        raise error(f"not a text file: byte 0x{data[exc.start]:02x} at offset {exc.start} is not UTF-8",
                          source=source, fix=f"give a {what} file saved as UTF-8 text") from None
 
 
-def load_yaml_file(path: Path) -> Any:
-    """The data of a scene YAML file; every problem becomes a ``SceneError`` naming the file, the line and the fix."""
-    text = read_text_file(path)
+def load_yaml_file(path: Path, what: str = "scene", error=SceneError) -> Any:
+    """The data of a YAML file (a scene, or ``what``); every problem becomes an ``error`` (SceneError) naming the
+    file, the line and the fix."""
+    text = read_text_file(path, what, error=error)
     source = str(path)
     try:
         return parse_yaml_text(text)
     except _Refused as exc:
-        raise SceneError(exc.message, source=source, field=_where(exc.mark), fix=exc.fix) from None
+        raise error(exc.message, source=source, field=_where(exc.mark), fix=exc.fix) from None
     except RecursionError:   # a safety net: the depth limit stops nesting long before this
-        raise SceneError("lists and mappings are nested too deeply", source=source, fix=_DEPTH_FIX) from None
+        raise error("lists and mappings are nested too deeply", source=source, fix=_DEPTH_FIX) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
         if "nesting depth" in problem:   # libyaml's own limit, met while it looks ahead
-            raise SceneError(f"lists and mappings are nested more than {MAX_DEPTH} levels deep", source=source,
+            raise error(f"lists and mappings are nested more than {MAX_DEPTH} levels deep", source=source,
                              field=_where(mark), fix=_DEPTH_FIX) from None
-        raise SceneError(f"not valid YAML: {problem[:200]}", source=source, field=_where(mark),
+        raise error(f"not valid YAML: {problem[:200]}", source=source, field=_where(mark),
                          fix="fix the YAML syntax (indentation, colons, brackets)") from None

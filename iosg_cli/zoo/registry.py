@@ -7,9 +7,9 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
 
 from iosg_cli.errors import IosgError
+from iosg_cli.scene.quote import quote
 from iosg_cli.fileio import is_within
 from iosg_cli.paths import shipped_dir
 
@@ -65,18 +65,9 @@ def _read_registry(path: Path):
         via = " (named by IOSG_ZOO_REGISTRY)" if os.environ.get("IOSG_ZOO_REGISTRY") else ""
         raise IosgError(f"zoo registry not found{via}", source=str(path),
                         fix="set IOSG_ZOO_REGISTRY to a registry.yaml or reinstall iosg")
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise _err(path, None, f"not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start})",
-                   "save the registry as UTF-8") from None
-    except OSError as exc:
-        raise _err(path, None, f"cannot read the registry ({exc.strerror or exc})",
-                   "make the file readable, or point IOSG_ZOO_REGISTRY at another registry.yaml") from None
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise _err(path, None, f"not valid YAML: {exc}", "fix the YAML syntax") from None
+    from iosg_cli.scene.safe_yaml import load_yaml_file
+
+    return load_yaml_file(path, "registry", error=IosgError)   # bounded: size, nesting, aliases, UTF-8
 
 
 def _bad_relative_path(rel) -> bool:
@@ -88,7 +79,7 @@ def _bad_relative_path(rel) -> bool:
 def _files(path: Path, where: str, raw) -> list[ZooFile]:
     """The entry's ``files`` list, each a relative path inside the checkpoint folder and a sha256."""
     if not isinstance(raw, list):
-        raise _err(path, f"{where}.files", f"files must be a list, got {type(raw).__name__} {raw!r}",
+        raise _err(path, f"{where}.files", f"files must be a list, got {type(raw).__name__} {quote(raw)}",
                    "write 'files:' followed by '- {path: model.safetensors, sha256: ...}' lines")
     files = []
     for j, f in enumerate(raw):
@@ -96,10 +87,10 @@ def _files(path: Path, where: str, raw) -> list[ZooFile]:
         if not isinstance(f, dict) or set(f) != {"path", "sha256"}:
             raise _err(path, fw, "each file needs exactly 'path' and 'sha256'", "write {path: model.safetensors, sha256: ...}")
         if not SHA256.match(str(f["sha256"])):
-            raise _err(path, f"{fw}.sha256", f"not a sha256 hex digest: {f['sha256']!r}",
+            raise _err(path, f"{fw}.sha256", f"not a sha256 hex digest: {quote(f['sha256'])}",
                        "write the 64 lower-case hex digits of 'sha256sum FILE' (in quotes)")
         if _bad_relative_path(f["path"]):
-            raise _err(path, f"{fw}.path", f"bad file path {f['path']!r}: it must stay inside the entry's folder",
+            raise _err(path, f"{fw}.path", f"bad file path {quote(f['path'])}: it must stay inside the entry's folder",
                        "give a relative path inside the checkpoint folder, without '..', such as model.safetensors "
                        "or dqn/config.json")
         if Path(f["path"]).suffix in (".bin", ".pt", ".pth", ".pkl", ".ckpt"):
@@ -125,16 +116,28 @@ def _hub(path: Path, where: str, h) -> HubSource | None:
                    "write {repo_id: org/name, revision: main}")
     subfolder = h.get("subfolder") or ""
     if subfolder and _bad_relative_path(str(subfolder).strip("/")):
-        raise _err(path, f"{where}.hub.subfolder", f"bad subfolder {subfolder!r}: it must stay inside the repo",
+        raise _err(path, f"{where}.hub.subfolder", f"bad subfolder {quote(subfolder)}: it must stay inside the repo",
                    "give a folder of the hub repo, without '..', such as tsn or models/tsn")
-    return HubSource(str(h["repo_id"]), str(h.get("revision", "main")), str(subfolder))
+    repo_id = h["repo_id"]
+    if not isinstance(repo_id, str) or not re.fullmatch(r"[A-Za-z0-9][\w.-]{0,95}(/[\w.-]{1,96})?", repo_id) \
+            or ".." in repo_id:
+        raise _err(path, f"{where}.hub.repo_id", f"bad repo_id {quote(repo_id)}",
+                   "write the hub repository as org/name (letters, digits, '-', '_', '.')")
+    revision = h.get("revision", "main")
+    if not isinstance(revision, str) or not revision or any(c.isspace() for c in revision) or len(revision) > 200:
+        raise _err(path, f"{where}.hub.revision", f"bad revision {quote(revision)}",
+                   "write a branch, tag or commit, such as main")
+    return HubSource(repo_id, revision, str(subfolder))
 
 
 def _shipped(path: Path, where: str, raw, files: list[ZooFile]) -> Path | None:
     """The entry's shipped folder (beside the registry); a file in it may not lead outside it (a link)."""
     if raw is None:
         return None
-    shipped = (path.parent / str(raw)).resolve()
+    if not isinstance(raw, str) or not raw or "\0" in raw or len(raw) > 200 or _bad_relative_path(raw.strip("/")):
+        raise _err(path, f"{where}.shipped", f"bad shipped folder {quote(raw)}",
+                   "name a folder beside the registry, such as tsn-default")
+    shipped = (path.parent / raw).resolve()
     if not shipped.is_dir():
         raise _err(path, f"{where}.shipped", f"shipped folder not found: {shipped}",
                    "point 'shipped' at a folder beside the registry, or remove it")
@@ -160,11 +163,11 @@ def _entry(path: Path, k: int, raw, entries: dict) -> ZooEntry:
             raise _err(path, f"{where}.{key}", f"missing '{key}'", f"add '{key}:' to the entry")
     name = str(raw["name"])
     if not re.match(r"^[a-z0-9][a-z0-9._-]*$", name):
-        raise _err(path, f"{where}.name", f"bad name {name!r}", "use lower-case letters, digits, '.', '_' and '-'")
+        raise _err(path, f"{where}.name", f"bad name {quote(name)}", "use lower-case letters, digits, '.', '_' and '-'")
     if name in entries:
-        raise _err(path, f"{where}.name", f"name {name!r} is used twice", "give every entry its own name")
+        raise _err(path, f"{where}.name", f"name {quote(name)} is used twice", "give every entry its own name")
     if not isinstance(raw["kind"], str) or raw["kind"] not in KINDS:
-        raise _err(path, f"{where}.kind", f"unknown kind {raw['kind']!r}", f"use one of: {', '.join(KINDS)}")
+        raise _err(path, f"{where}.kind", f"unknown kind {quote(raw['kind'])}", f"use one of: {', '.join(KINDS)}")
     files = _files(path, where, raw["files"])
     _check_needed(path, where, raw["kind"], files)
     hub = _hub(path, where, raw.get("hub"))
@@ -199,6 +202,6 @@ def get_entry(name: str, path: str | Path | None = None) -> ZooEntry:
     if name not in entries:
         close = difflib.get_close_matches(name, list(entries), n=1)
         hint = f" (did you mean '{close[0]}'?)" if close else ""
-        raise IosgError(f"no zoo entry named {name!r}{hint}", source=str(path or registry_path()),
+        raise IosgError(f"no zoo entry named {quote(name)}{hint}", source=str(path or registry_path()),
                         fix=f"use one of: {', '.join(sorted(entries))} ('iosg zoo list')")
     return entries[name]
