@@ -135,7 +135,7 @@ def check_mesh_name(name: str, case: Path, line: int) -> None:
         problem = "starts with '~' (a home folder)"
     else:
         return
-    raise SceneError(f"mesh {quote(name)} {problem}: mesh names are files inside --mesh-dir", source=str(case),
+    raise SceneError(f"mesh {quote(name, 400)} {problem}: mesh names are files inside --mesh-dir", source=str(case),
                      field=f"line {line}", fix="name the mesh file relative to --mesh-dir, e.g. 3.obj or blocks/3.obj")
 
 

@@ -141,12 +141,12 @@ def _resolve_file(section: _Section, key: str, base: Path, what: str) -> str:
     try:
         path = _file_path(raw, base)
         if path.is_dir():
-            raise section.error(f"{quote(str(path))} is a folder, not a {what} file", fix, field=section.sub(key))
+            raise section.error(f"{quote(str(path), 400)} is a folder, not a {what} file", fix, field=section.sub(key))
         if not path.is_file():
-            raise section.error(f"{what} file not found: {quote(str(path), 200)}", fix, field=section.sub(key))
+            raise section.error(f"{what} file not found: {quote(str(path), 400)}", fix, field=section.sub(key))
         return str(path.resolve())
     except (OSError, RuntimeError, ValueError) as exc:   # a name too long, '~nobody/x', a NUL byte
-        raise section.error(f"cannot use the path {quote(raw)} ({exc.strerror if isinstance(exc, OSError) else exc})",
+        raise section.error(f"cannot use the path {quote(raw, 400)} ({exc.strerror if isinstance(exc, OSError) else exc})",
                             fix, field=section.sub(key)) from None
 
 

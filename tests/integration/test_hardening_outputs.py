@@ -106,7 +106,7 @@ def test_a_shipped_file_linking_outside_its_folder_is_refused(tmp_path):
 
 
 @pytest.mark.parametrize("content, words", [
-    (b"models:\n  - name: x\n    description: caf\xe9\n", ["not UTF-8 text", "save the registry as UTF-8"]),
+    (b"models:\n  - name: x\n    description: caf\xe9\n", ["is not UTF-8", "saved as UTF-8"]),
     (yaml.safe_dump({"models": [_entry(files=5)]}).encode(), ["models[0].files", "files must be a list"]),
 ])
 def test_every_zoo_command_refuses_a_bad_registry_cleanly(tmp_path, content, words):

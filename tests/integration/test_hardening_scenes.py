@@ -53,7 +53,7 @@ def refused(path, *words, field=None):
         assert word in str(err), str(err)
     if field is not None:
         assert err.field == field, err.field
-    assert len(str(err)) < 600, len(str(err))
+    assert len(str(err)) < 600 + 2 * len(str(path)), len(str(err))      # short: the paths and a line or two
     return err
 
 
