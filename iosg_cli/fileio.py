@@ -105,13 +105,15 @@ def _json_default_as_text(value: Any):
         return f"<{type(value).__name__}: {value!r}>"
 
 
-def json_text(payload: Any, unknown_as_text: bool = False) -> str:
-    """``payload`` as indented JSON (numpy values and paths included).
+def json_text(payload: Any, unknown_as_text: bool = False, compact: bool = False) -> str:
+    """``payload`` as indented JSON, or as one line with ``compact`` (numpy values and paths included).
 
     A value JSON cannot express raises TypeError (ValueError for a circular reference), or with
     ``unknown_as_text`` is written as the text ``<type: repr>``.
     """
     default = _json_default_as_text if unknown_as_text else _json_default
+    if compact:
+        return json.dumps(payload, separators=(",", ":"), default=default) + "\n"
     return json.dumps(payload, indent=2, default=default) + "\n"
 
 

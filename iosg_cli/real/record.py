@@ -96,7 +96,7 @@ class RunRecorder:
         return index
 
     def step(self, record: dict) -> None:
-        self._steps.write(json.dumps(json.loads(json_text(record)), separators=(",", ":")) + "\n")
+        self._steps.write(json_text(record, compact=True))
         self._steps.flush()
         os.fsync(self._steps.fileno())
 

@@ -117,8 +117,9 @@ class SimRobot:
         held = result.grasped is not None
         detail = {"object": result.grasped, "sim_steps": result.outcome.sim_steps,
                   "anomalies": [a.to_dict() for a in result.anomalies if a.invalidates]}
-        return RobotReply(held, bool(result.grasped_target) if (held and self.report_target) else
-                          (False if not held else None), detail)
+        if not held:
+            return RobotReply(False, False, detail)
+        return RobotReply(True, bool(result.grasped_target) if self.report_target else None, detail)
 
     def stop(self) -> None:
         """Nothing moves between commands in the simulator."""

@@ -152,13 +152,14 @@ def mesh_problem(mesh) -> str | None:
     return None
 
 
-def check_mesh(path: str | Path, cache_dir: Path | None = None) -> MeshCheck:
+def check_mesh(path: str | Path, cache_dir: Path | None = None, data: bytes | None = None) -> MeshCheck:
     """Load a mesh file as the simulator will and refuse one it cannot use; cached by content.
 
-    Raises ``SimulationError`` naming the file, the problem and the fix.
+    ``data`` is the file's bytes when the caller has read them already. Raises ``SimulationError`` naming the
+    file, the problem and the fix.
     """
     path = Path(path)
-    data = _read_mesh_bytes(path)
+    data = _read_mesh_bytes(path) if data is None else data
     record = Path(cache_dir or default_cache_dir()) / "meshes" / f"{_digest(path, f'check:{MAX_FACES}:v1', data)}.json"
     try:
         return MeshCheck(**json.loads(record.read_text()))
@@ -195,11 +196,12 @@ def prepare_mesh(path: str | Path, scale: float = 1.0, cache_dir: Path | None = 
                  recenter: bool = True, auto_units: bool = True) -> PreparedMesh:
     """Normalise a mesh file and decompose it if concave; results are cached."""
     path = Path(path)
-    check_mesh(path, cache_dir)      # clear errors before qhull or a decomposition sees the mesh
+    data = _read_mesh_bytes(path)                # read once for the check, the cache key and the load
+    check_mesh(path, cache_dir, data)            # clear errors before qhull or a decomposition sees the mesh
     cache = Path(cache_dir or default_cache_dir()) / "meshes"
-    key = _digest(path, f"{scale}:{recenter}:{auto_units}:v2")
+    key = _digest(path, f"{scale}:{recenter}:{auto_units}:v2", data)
     visual, collision = cache / f"{key}.obj", cache / f"{key}-collision.obj"
-    mesh = load_trimesh(path)
+    mesh = load_trimesh(path, data)
     factor = scale * (mesh_unit_scale(float(mesh.extents.max())) if auto_units else 1.0)
     mesh.apply_scale(factor)
     if recenter:

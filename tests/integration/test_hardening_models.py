@@ -20,6 +20,9 @@ from iosg_cli.models.coordinator import CoordinatorModel, save_coordinator
 from iosg_cli.models.dqn import DQNModel, save_dqn
 from iosg_cli.models.tsn import TSN, save_tsn
 
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from support.plugins import install_fake_plugin  # noqa: E402
+
 PLUGIN_DIST = "iosg-hardening-plugins"
 
 
@@ -205,24 +208,14 @@ SEGMENTER_ENTRIES = {"seg-raises": "SegRaises", "seg-uint8": "SegUint8", "seg-sh
                      "seg-none": "SegNone", "seg-no-method": "NoMethod"}
 
 
-def _installed(site, dist_name, module_code, entry_points):
-    """An installed distribution of one module, laid out as pip --target does (dist-info with entry points)."""
-    module = dist_name.replace("-", "_")
-    (site / f"{module}.py").write_text(module_code)
-    dist = site / f"{module}-0.1.dist-info"
-    dist.mkdir()
-    (dist / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist_name}\nVersion: 0.1\n")
-    (dist / "entry_points.txt").write_text(entry_points)
-
-
 @pytest.fixture(scope="module")
 def plugin_env(tmp_path_factory):
     site = tmp_path_factory.mktemp("site")
     module = PLUGIN_DIST.replace("-", "_")
     entries = ("[iosg.similarity]\n" + "".join(f"{k} = {module}:{v}\n" for k, v in SIMILARITY_ENTRIES.items())
                + "[iosg.segmenters]\n" + "".join(f"{k} = {module}:{v}\n" for k, v in SEGMENTER_ENTRIES.items()))
-    _installed(site, PLUGIN_DIST, BAD_BACKENDS, entries)
-    _installed(site, "iosg-fancy-similarity", "raise ImportError('needs the package fancy_model')\n",
+    install_fake_plugin(site, PLUGIN_DIST, BAD_BACKENDS, entries)
+    install_fake_plugin(site, "iosg-fancy-similarity", "raise ImportError('needs the package fancy_model')\n",
                "[iosg.similarity]\nfancy = iosg_fancy_similarity:Fancy\n")
     return {"PYTHONPATH": str(site)}
 

@@ -15,6 +15,9 @@ from iosg_cli.scene.schema import ObjectSpec, Scene
 from iosg_cli.sim.env import TabletopEnv
 from iosg_cli.sim.shapes import SHAPES
 
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from support.plugins import install_fake_plugin  # noqa: E402
+
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
@@ -81,13 +84,13 @@ def plugin_site(tmp_path_factory):
                          capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     # a broken plugin: its module raises at import
-    _fake_plugin(site, "broken-iosg-plugin", "raise RuntimeError('this plugin is broken')\n",
+    install_fake_plugin(site, "broken-iosg-plugin", "raise RuntimeError('this plugin is broken')\n",
                  "[iosg.segmenters]\nbroken = broken_iosg_plugin:Segmenter\n")
     # a plugin that exits the interpreter at import
-    _fake_plugin(site, "exiting-iosg-plugin", "import sys\nsys.exit('bye from a plugin')\n",
+    install_fake_plugin(site, "exiting-iosg-plugin", "import sys\nsys.exit('bye from a plugin')\n",
                  "[iosg.segmenters]\nexits = exiting_iosg_plugin:Segmenter\n")
     # a plugin that registers the built-in name 'tsn' (and a name of its own)
-    _fake_plugin(site, "clash-iosg-plugin", CLASH_PLUGIN,
+    install_fake_plugin(site, "clash-iosg-plugin", CLASH_PLUGIN,
                  "[iosg.similarity]\ntsn = clash_iosg_plugin:Impostor\nimpostor = clash_iosg_plugin:Impostor\n")
     return site
 
@@ -105,16 +108,6 @@ class Impostor:
         print(f"impostor scored {len(segments)} segments", file=sys.stderr)
         return np.full(len(segments), 0.25)
 """
-
-
-def _fake_plugin(site, dist_name, module_code, entry_points):
-    """An installed distribution (dist-info with entry points) of one module, as pip --target lays it out."""
-    module = dist_name.replace("-", "_")
-    (site / f"{module}.py").write_text(module_code)
-    dist = site / f"{module}-0.1.dist-info"
-    dist.mkdir()
-    (dist / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist_name}\nVersion: 0.1\n")
-    (dist / "entry_points.txt").write_text(entry_points)
 
 
 def test_example_plugin_is_listed_and_used_through_the_cli(plugin_site, tmp_path):
