@@ -30,6 +30,13 @@ def _accuracy(r: dict) -> str:
     return f"{100 * r['accuracy']:.1f} % (earlier evaluation, no interval)"
 
 
+def _worst(r: dict) -> str:
+    worst = [o for o in r.get("worst_objects", [])[:3] if o["accuracy"] < 1.0]
+    if not worst:
+        return ""
+    return "; worst: " + ", ".join(f"{o['object']} {100 * o['accuracy']:.0f} %" for o in worst)
+
+
 def table() -> str:
     rows = ["| what | measured | bar | machine |", "| --- | --- | --- | --- |"]
     sim = _load("sim.json")
@@ -73,10 +80,29 @@ def table() -> str:
                         f"{r['ms_per_image']:.0f} ms per image | - | 2 CPU cores |")
     tsn = _load("tsn_eval.json")
     if tsn:
-        bars = {"test": ">= 96 %", "novel": ">= 90 %"}
+        bars = {"test": ">= 96 %", "novel": ">= 90 %", "test:ycb": ">= 97 %", "untextured": ">= 85 %"}
         for r in tsn["results"]:
             rows.append(f"| TSN {tsn['ways']}-way 1-shot, split {_split_label(r, long=True)} ({r['objects']} objects, "
-                        f"{r['episodes']} episodes) | {_accuracy(r)} | {bars.get(r['split'], '-')} | 2 CPU cores |")
+                        f"{r['episodes']} episodes) | {_accuracy(r)}{_worst(r)} | {bars.get(r['split'], '-')} "
+                        f"| 2 CPU cores |")
+    loso = _load("tsn_eval_loso.json")
+    if loso:
+        for r in loso["results"]:
+            rows.append(f"| leave-one-source-out: TSN trained without `{loso['left_out']}` (same data and schedule), "
+                        f"split {_split_label(r)} ({r['objects']} objects, {r['episodes']} episodes) | "
+                        f"{_accuracy(r)}{_worst(r)} | - | 2 CPU cores |")
+    sim_eval = _load("similarity.json")
+    if sim_eval:
+        c = sim_eval["config"]
+        for group, g in sim_eval["groups"].items():
+            o = g["overall"]
+            rows.append(f"| `iosg eval-similarity {group} --segmenter {c['segmenter']} --similarity {c['similarity']} "
+                        f"--trials {c['trials']}`: target's segment ranked first | {100 * o['top1']:.1f} % of "
+                        f"{o['ranked']} trials, mean rank {o['mean_rank']:.2f}, {o['mean_segments']:.1f} segments "
+                        f"per trial, {o['no_target_segment']} without a target segment | - | 2 CPU cores |")
+        o = sim_eval["overall"]
+        rows.append(f"| scene-level, shipped {' + '.join(sim_eval['groups'])} scenes together | "
+                    f"{100 * o['top1']:.1f} % of {o['ranked']} trials ranked first | >= 90 % | 2 CPU cores |")
     speed = _load("tsn_speed.json")
     if speed:
         w, c = speed["with_reference"], speed["reference_cached"]
@@ -127,14 +153,18 @@ def table() -> str:
             if not res:
                 continue
             st = res["overall"]
-            rows.append(f"| `iosg eval {group} --policy {policy} --trials {res['trials_per_case']}` (shipped model) | "
+            cases = res.get("cases", [])
+            which = (f", the {len(cases)} cases {', '.join(c['scene'] for c in cases)}, with `tsn-blocks`"
+                     if cases else "")
+            rows.append(f"| `iosg eval {group} --policy {policy} --trials {res['trials_per_case']}` (shipped model"
+                        f"{which}) | "
                         f"{100 * st['success_rate']:.1f} % success, {st['mean_motions']:.2f} motions "
                         f"({st['valid_trials']} valid trials) | {bar[group]} | 2 CPU cores |")
     real = _load("run_real.json")
     if real:
         m = real["median_step"]
         rows.append(f"| `iosg run-real` on the sim camera and robot (hardware code path), shipped {real['group']} scenes, "
-                    f"one run each, {real['max_motions']} motions at most | {100 * real['success_rate']:.1f} % success, "
+                    f"one run each, {real['max_motions']} motions at most, perception `tsn-blocks` | {100 * real['success_rate']:.1f} % success, "
                     f"{real['mean_motions']:.2f} motions; per motion (median of {real['motions_timed']}): capture "
                     f"{1000 * m['capture_s']:.0f} ms, perception {1000 * m['perceive_s']:.0f} ms, decision "
                     f"{1000 * m['decide_s']:.0f} ms, execution {m['execute_s']:.2f} s; replay identical in "

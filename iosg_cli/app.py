@@ -16,6 +16,7 @@ from iosg_cli.commands.data import gen_data_command
 from iosg_cli.commands.dqn import train_dqn_command
 from iosg_cli.commands.eval import eval_command
 from iosg_cli.commands.real import run_real_command
+from iosg_cli.commands.similarity import eval_similarity_command
 from iosg_cli.commands.tsn import eval_tsn_command, train_tsn_command, tsn_ablation_command
 
 app = typer.Typer(
@@ -34,6 +35,7 @@ app.command("gen-data")(gen_data_command)
 app.command("train-tsn")(train_tsn_command)
 app.command("eval-tsn")(eval_tsn_command)
 app.command("tsn-ablation")(tsn_ablation_command)
+app.command("eval-similarity")(eval_similarity_command)
 app.command("train-dqn")(train_dqn_command)
 app.command("train-classifiers")(train_classifiers_command)
 app.command("eval-roc")(eval_roc_command)

@@ -17,6 +17,12 @@ def gen_data_command(
                                                               ".urdf (YCB layout) or one mesh file per object; "
                                                               "it becomes a split named after the folder."),
     objects_split: Optional[str] = typer.Option(None, "--objects-split", help="Split name for --objects."),
+    untextured: bool = typer.Option(False, "--untextured", help="Paint the --objects folders' objects one plain "
+                                                                "grey (split '<split>-untextured'): shape only."),
+    ycb: List[Path] = typer.Option([], "--ycb", help="Scanned household objects in the YCB layout (one sub-folder "
+                                                      "per object with a model.urdf), added to the known families "
+                                                      "as family 'ycb' (train / val / test by object) with plain "
+                                                      "twins 'ycb-plain' (test twins: split 'untextured')."),
     only_objects: bool = typer.Option(False, "--only-objects", help="Render only the --objects folders."),
     views: int = typer.Option(10, "--views", min=1, help="Clutter views per object."),
     refs: int = typer.Option(3, "--refs", min=1, help="Reference images per object."),
@@ -31,14 +37,17 @@ def gen_data_command(
     """Render segment crops and reference images of every object; splits by object; resumable."""
     from collections import Counter
 
-    from iosg_cli.data.catalog import builtin_catalog, user_catalog
+    from iosg_cli.data.catalog import builtin_catalog, scanned_catalog, user_catalog
     from iosg_cli.data.gendata import GenDataConfig, generate
     from iosg_cli.fileio import check_output_dir
 
     check_output_dir(out, "--out")                  # a file there, or above it: said before any rendering
     catalog = [] if only_objects else builtin_catalog(random_urdfs, novel, patched)
+    if not only_objects:
+        for k, folder in enumerate(ycb):
+            catalog += scanned_catalog(folder, "ycb" if k == 0 else f"ycb{k + 1}")
     for folder in objects:
-        catalog += user_catalog(folder, objects_split)
+        catalog += user_catalog(folder, objects_split, untextured=untextured)
     if limit:
         catalog = catalog[:limit]
     cfg = GenDataConfig(views_per_object=views, refs_per_object=refs, crop_size=crop_size, seed=seed)

@@ -17,7 +17,8 @@ app = typer.Typer(help="Validate, render, list, generate and import scene files.
 
 @app.command("validate")
 def validate(paths: List[str] = typer.Argument(..., help="Scene files, folders, globs or shipped groups "
-                                                         "(coordination, exploration, confusing, training, all).")):
+                                                         "(coordination, exploration, confusing, household, "
+                                                         "training, all).")):
     """Check scene files against the schema; errors name the file, the field and the fix."""
     from iosg_cli.scene.loader import load_scene
     from iosg_cli.scene.shipped import scene_files
@@ -83,7 +84,8 @@ def render(scene: str = typer.Argument(..., help="A scene file or shipped scene 
 
 
 @app.command("list")
-def list_scenes(group: Optional[str] = typer.Argument(None, help="coordination, exploration, confusing or training.")):
+def list_scenes(group: Optional[str] = typer.Argument(None, help="coordination, exploration, confusing, household "
+                                                                 "or training.")):
     """List the scenes shipped with iosg."""
     from iosg_cli.scene.loader import load_scene
     from iosg_cli.scene.shipped import GROUPS, shipped_root

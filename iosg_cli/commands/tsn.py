@@ -23,7 +23,14 @@ def train_tsn_command(
     lr: float = typer.Option(5e-4, "--lr"),
     objects_per_episode: int = typer.Option(16, "--objects-per-episode", min=2),
     checkpoint_every: int = typer.Option(250, "--checkpoint-every", min=1),
+    colour_drop: float = typer.Option(0.3, "--colour-drop", min=0.0, max=1.0,
+                                      help="Share of episodes whose crops all lose their colour (greyscale, one "
+                                           "hue rotation or one uniform colour), so shape has to decide."),
+    leave_out: List[str] = typer.Option([], "--leave-out", help="Object source kept out of training and validation "
+                                                                "(a family, e.g. 'ycb' drops ycb and ycb-plain); "
+                                                                "repeatable. For leave-one-source-out checks."),
     seed: int = typer.Option(0, "--seed"),
+    threads: int = typer.Option(2, "--threads", min=1, max=256, help="CPU threads for torch."),
     fresh: bool = typer.Option(False, "--fresh", help="Ignore existing checkpoints in --run."),
 ):
     """Train a TSN on CPU (episodes of objects, BCE + batch-hard triplet, Adam), resuming exactly."""
@@ -37,7 +44,8 @@ def train_tsn_command(
     except ValueError as exc:
         raise IosgError(str(exc), source="train-tsn options", fix="see 'iosg train-tsn --help'") from None
     cfg = TSNTrainConfig(steps=steps, lr=lr, objects_per_episode=objects_per_episode,
-                         checkpoint_every=checkpoint_every, val_every=checkpoint_every, seed=seed)
+                         checkpoint_every=checkpoint_every, val_every=checkpoint_every, seed=seed,
+                         colour_drop=colour_drop, leave_out=tuple(leave_out), threads=threads)
     with progress_bar() as bar:
         task = bar.add_task("training TSN", total=steps)
 
@@ -64,15 +72,18 @@ def eval_tsn_command(
     data: Path = typer.Option(..., "--data", help="Dataset folder from 'iosg gen-data'."),
     models: List[str] = typer.Option([], "--model", help="Checkpoint folder(s), run folder(s) or zoo:NAME; repeat "
                                                          "to compare (ablations). Default: zoo:tsn-default."),
-    splits: List[str] = typer.Option(["test", "novel"], "--split", help="Splits to evaluate (repeatable)."),
+    splits: List[str] = typer.Option(["test", "novel"], "--split", help="Splits to evaluate (repeatable); "
+                                                                       "SPLIT:FAMILY keeps one family's objects "
+                                                                       "(e.g. test:ycb)."),
     ways: int = typer.Option(5, "--ways", min=2),
     episodes: int = typer.Option(1000, "--episodes", min=10),
+    worst: int = typer.Option(5, "--worst", min=0, help="Objects listed per split with the lowest accuracy as target."),
     seed: int = typer.Option(0, "--seed"),
     out: Path = typer.Option(Path("tsn_eval.json"), "--out", "-o"),
 ):
     """N-way 1-shot accuracy of one or more TSNs on dataset splits, with a 95 % interval from a bootstrap over
-    target objects; candidates in random order, ties split; table + JSON."""
-    from iosg_cli.data.dataset import load_split
+    target objects, and the objects it fails on most; candidates in random order, ties split; table + JSON."""
+    from iosg_cli.data.dataset import load_split_selection
     from iosg_cli.evaluation.inputs import tsn_eval_inputs
     from iosg_cli.fileio import atomic_write_json, check_output_file, refuse_input_as_output
     from iosg_cli.models.checkpoint import default_model
@@ -84,13 +95,14 @@ def eval_tsn_command(
     refuse_input_as_output(out, tsn_eval_inputs(data, names), "--out")
     check_output_file(out, "--out")
     rows = []
-    loaded = {s: load_split(data, s) for s in splits}
+    loaded = {s: load_split_selection(data, s) for s in splits}
     for name in names:
         label = str(name)
         model = load_tsn(name)
         c = model.config
         for split, objs in loaded.items():
             res = n_way_accuracy(model, objs, ways, episodes, seed, source=f"{label} on split {split!r}")
+            res["worst_objects"] = sorted(res["per_object"], key=lambda o: (o["accuracy"], o["object"]))[:worst]
             rows.append({"model": label, "input": c.input_mode, "loss": c.loss, "arch": c.arch,
                          "width": c.width, "split": split, **res})
     table = Table(title=f"{ways}-way 1-shot accuracy ({episodes} episodes per split; 95 % interval: "
@@ -101,6 +113,15 @@ def eval_tsn_command(
         table.add_row(escape(r["model"]), r["input"], r["loss"], escape(r["split"]), str(r["objects"]),
                       f"{100 * r['accuracy']:.1f} %", _interval(r), str(r["ties"]))
     console.print(table)
+    if worst:
+        hard = Table(title=f"objects with the lowest accuracy as target (at most {worst} per model and split)")
+        for col in ("model", "split", "object", "episodes", "accuracy"):
+            hard.add_column(col)
+        for r in rows:
+            for o in r["worst_objects"]:
+                hard.add_row(escape(r["model"]), escape(r["split"]), escape(str(o["object"])), str(o["episodes"]),
+                             f"{100 * o['accuracy']:.1f} %")
+        console.print(hard)
     for r in rows:
         if r["ties"] > r["episodes"] // 2:
             err_console.print(f"[yellow]warning:[/yellow] {escape(r['model'])} on {escape(r['split'])}: the target "

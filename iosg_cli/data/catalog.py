@@ -8,6 +8,17 @@ train / val / test by a stable hash of the object id. The novel split is the
 same procedural shape generator with another texture kind (random_urdfs
 500-579 by default, with procedural noise textures), plus pybullet_data toys
 and the mug. Objects given with ``--objects`` form a split of their own.
+
+Scanned household objects (a YCB-layout folder, ``--ycb``) form the family
+``ycb``, split by object into exact counts (``scanned_splits``), and their
+plain twins ``ycb-plain`` (the same meshes painted one grey): training and
+validation twins join those splits, the test objects' twins form the split
+``untextured`` (where only shape tells objects apart). Objects of these
+families are rendered in clutter of their own family (``group``).
+
+Every URDF object is scaled down, if needed, so its largest side is at most
+``MAX_EXTENT`` (the workspace is 0.448 m square, the views are cropped from
+its middle): scanned objects come at their real size.
 """
 
 from __future__ import annotations
@@ -30,12 +41,27 @@ PALETTE_NAMES = ("red", "orange", "yellow", "green", "blue", "indigo", "violet",
                  "cyan", "block")
 
 
+MAX_EXTENT = 0.20            # metres: largest side of a catalogue object once scaled
+PLAIN_COLOR = "block"        # the colour untextured twins are painted (GTI's grey)
+SCANNED_TEST, SCANNED_VAL = 0.3, 0.12   # fractions of a scanned family held out for test and validation
+
+
 @dataclass(frozen=True)
 class CatalogObject:
     id: str
     family: str
     split: str
     spec: ObjectSpec
+    group: str | None = None     # clutter pool: neighbours come from objects of the same group (default: split)
+
+    @property
+    def clutter_group(self) -> str:
+        return self.group or self.split
+
+
+def source_of(family: str, sources) -> bool:
+    """Whether ``family`` belongs to one of ``sources`` (a family name, or its prefix before '-' or ':')."""
+    return any(family == s or family.startswith(f"{s}-") or family.startswith(f"{s}:") for s in sources)
 
 
 def known_split(object_id: str) -> str:
@@ -105,25 +131,96 @@ def builtin_catalog(n_random_urdfs: int = 150, n_novel: int = 80, n_patches: int
     return out
 
 
-def user_catalog(folder: str | Path, split: str | None = None) -> list[CatalogObject]:
-    """A folder with one sub-folder per object holding a .urdf, or a folder of mesh files (one per object)."""
-    folder = Path(folder)
+def urdf_extent(urdf: str | Path) -> float:
+    """Largest side (m) of a URDF's axis-aligned box as loaded, at scale 1."""
+    from iosg_cli.sim.client import direct_client
+
+    client = direct_client()
+    try:
+        body = client.loadURDF(str(urdf))
+        lo, hi = client.getAABB(body, -1)
+        for link in range(client.getNumJoints(body)):
+            a, b = client.getAABB(body, link)
+            lo, hi = [min(x, y) for x, y in zip(lo, a)], [max(x, y) for x, y in zip(hi, b)]
+        return float(max(h - lo_ for h, lo_ in zip(hi, lo)))
+    except Exception as exc:   # pybullet raises a bare error
+        raise IosgError(f"pybullet could not load the URDF ({exc})", source=str(urdf),
+                        fix="check the URDF and the mesh files it names") from None
+    finally:
+        client.disconnect()
+
+
+def fit_scale(extent: float, limit: float = MAX_EXTENT) -> float:
+    """Scale (<= 1) that brings an object's largest side to at most ``limit``."""
+    return 1.0 if extent <= limit else round(limit / extent, 4)
+
+
+def _object_folders(folder: Path) -> list[tuple[str, Path]]:
+    return [(sub.name, sorted(sub.glob("*.urdf"))[0]) for sub in sorted(p for p in folder.iterdir() if p.is_dir())
+            if any(sub.glob("*.urdf"))]
+
+
+def _plain(spec: ObjectSpec) -> ObjectSpec:
+    return replace(spec, color=parse_color(PLAIN_COLOR), texture=None)
+
+
+def _urdf_spec(name: str, urdf: Path) -> ObjectSpec:
+    return ObjectSpec(name=name, urdf=str(urdf), scale=fit_scale(urdf_extent(urdf)))
+
+
+def _require_folder(folder: Path) -> None:
     if not folder.is_dir():
         raise IosgError("object folder not found", source=str(folder),
                         fix="give a folder with one sub-folder per object (holding a .urdf) or a folder of mesh files")
-    split = split or folder.name
+
+
+def scanned_splits(names: list[str]) -> dict[str, str]:
+    """Split a scanned family by object into exact counts: 30 % test, 12 % val, the rest train (stable order)."""
+    order = sorted(names, key=lambda n: hashlib.sha1(n.encode()).hexdigest())
+    n_test, n_val = round(SCANNED_TEST * len(order)), round(SCANNED_VAL * len(order))
+    return {n: "test" if k < n_test else "val" if k < n_test + n_val else "train" for k, n in enumerate(order)}
+
+
+def scanned_catalog(folder: str | Path, family: str = "ycb") -> list[CatalogObject]:
+    """A YCB-layout folder (one sub-folder per object with a .urdf) as a known family and its plain twins."""
+    folder = Path(folder)
+    _require_folder(folder)
+    found = _object_folders(folder)
+    if len(found) < 5:
+        raise IosgError(f"a scanned family needs at least 5 objects, the folder has {len(found)}", source=str(folder),
+                        fix="give a folder with one sub-folder per object, each holding a .urdf")
+    splits = scanned_splits([name for name, _ in found])
     out = []
-    for sub in sorted(p for p in folder.iterdir() if p.is_dir()):
-        urdfs = sorted(sub.glob("*.urdf"))
-        if urdfs:
-            out.append(CatalogObject(f"{split}-{sub.name}", f"user:{folder.name}", split,
-                                     ObjectSpec(name=sub.name, urdf=str(urdfs[0]))))
+    for name, urdf in found:
+        spec, split = _urdf_spec(name, urdf), splits[name]
+        out.append(CatalogObject(f"{family}-{name}", family, split, spec, group=f"{split}/{family}"))
+        plain_split = "untextured" if split == "test" else split
+        out.append(CatalogObject(f"{family}-plain-{name}", f"{family}-plain", plain_split, _plain(spec),
+                                 group=f"{plain_split}/{family}-plain"))
+    return out
+
+
+def user_catalog(folder: str | Path, split: str | None = None, untextured: bool = False) -> list[CatalogObject]:
+    """A folder with one sub-folder per object holding a .urdf, or a folder of mesh files (one per object).
+
+    With ``untextured`` the objects are painted one plain grey and the split is named ``<split>-untextured``.
+    """
+    folder = Path(folder)
+    _require_folder(folder)
+    split = split or folder.name
+    if untextured:
+        split = f"{split}-untextured"
+    family = f"user:{folder.name}" + ("-untextured" if untextured else "")
+    out = []
+    for name, urdf in _object_folders(folder):
+        out.append(CatalogObject(f"{split}-{name}", family, split, _urdf_spec(name, urdf)))
     for mesh in sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in MESH_SUFFIXES):
-        out.append(CatalogObject(f"{split}-{mesh.stem}", f"user:{folder.name}", split,
-                                 ObjectSpec(name=mesh.stem, mesh=str(mesh))))
+        out.append(CatalogObject(f"{split}-{mesh.stem}", family, split, ObjectSpec(name=mesh.stem, mesh=str(mesh))))
     if not out:
         raise IosgError("no objects found", source=str(folder),
                         fix="put one sub-folder per object with a .urdf inside, or mesh files (.obj, .stl, .ply)")
+    if untextured:
+        out = [replace(o, spec=_plain(o.spec)) for o in out]
     return out
 
 

@@ -98,3 +98,20 @@ def load_split(data_dir: str | Path, split: str) -> list[ObjectCrops]:
         raise EmptySplitError(f"split {split!r} is empty or missing", source=str(index_file),
                               fix=f"use one of: {', '.join(splits)}")
     return out
+
+
+def load_split_selection(data_dir: str | Path, selection: str) -> list[ObjectCrops]:
+    """``SPLIT`` or ``SPLIT:FAMILY``: the objects of a split, or of one family (or source prefix) within it."""
+    split, _, family = selection.partition(":")
+    objects = load_split(data_dir, split)
+    if not family:
+        return objects
+    from iosg_cli.data.catalog import source_of
+
+    kept = [o for o in objects if source_of(o.family, (family,))]
+    if not kept:
+        families = sorted({o.family for o in objects})
+        raise EmptySplitError(f"split {split!r} has no object of family {family!r}",
+                              source=str(Path(data_dir) / "index.json"),
+                              fix=f"use one of: {', '.join(f'{split}:{f}' for f in families)}")
+    return kept

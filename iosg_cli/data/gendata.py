@@ -7,7 +7,7 @@ On disk (``DATA/``)::
                           refs_rgb / refs_depth / refs_mask likewise, meta (JSON text)
 
 ``views`` are crops of the object's segment in random clutter (poses,
-neighbours of its own split and lighting change per view); ``refs`` are crops
+neighbours of its own clutter group (its split, or its family within the split) and lighting change per view); ``refs`` are crops
 of it alone in other poses (the reference images). One file per object,
 written atomically: an interrupted run resumes where it stopped, and a file
 made with another configuration is made again.
@@ -106,6 +106,8 @@ def generate_object(obj: CatalogObject, others: list[CatalogObject], cfg: GenDat
     """All crops of one object; returns its index entry (skips the work if its file is up to date)."""
     path = object_file(out_dir, obj)
     entry = {"id": obj.id, "family": obj.family, "split": obj.split, "file": str(path.relative_to(out_dir))}
+    if obj.spec.scale != 1.0:
+        entry["scale"] = obj.spec.scale
     if path.exists():
         try:
             with np.load(path) as data:
@@ -170,9 +172,11 @@ def generate(out_dir: str | Path, catalog: list[CatalogObject], cfg: GenDataConf
 
         raise IosgError(f"object id {dup!r} appears twice", fix="give each object folder a distinct name")
     by_split: dict[str, list[CatalogObject]] = {}
+    by_group: dict[str, list[CatalogObject]] = {}
     for o in catalog:
         by_split.setdefault(o.split, []).append(o)
-    jobs = [(o, [x for x in by_split[o.split] if x.id != o.id], cfg, out_dir) for o in catalog]
+        by_group.setdefault(o.clutter_group, []).append(o)
+    jobs = [(o, [x for x in by_group[o.clutter_group] if x.id != o.id], cfg, out_dir) for o in catalog]
     entries = []
     if workers <= 1:
         for job in jobs:

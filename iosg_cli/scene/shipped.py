@@ -6,7 +6,7 @@ from pathlib import Path
 
 from iosg_cli.paths import shipped_dir
 
-GROUPS = ("coordination", "exploration", "confusing", "training")
+GROUPS = ("coordination", "exploration", "confusing", "household", "training")
 TEST_GROUPS = ("coordination", "exploration", "confusing")
 
 

@@ -65,9 +65,9 @@ def spawn(client, spec: ObjectSpec, cache_dir: Path, position=None, orientation=
         tex = client.loadTexture(str(texture_file(spec.texture, cache_dir)))
         for link in range(-1, client.getNumJoints(obj.body)):
             client.changeVisualShape(obj.body, link, textureUniqueId=tex, rgbaColor=[1, 1, 1, 1])
-    elif spec.color is not None:
+    elif spec.color is not None:       # a colour paints the object plain: a URDF's own textures are removed
         for link in range(-1, client.getNumJoints(obj.body)):
-            client.changeVisualShape(obj.body, link, rgbaColor=[*spec.color, 1.0])
+            client.changeVisualShape(obj.body, link, textureUniqueId=-1, rgbaColor=[*spec.color, 1.0])
     return obj
 
 

@@ -12,6 +12,7 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
+from iosg_cli.data.catalog import source_of
 from iosg_cli.data.dataset import ObjectCrops, load_split, EmptySplitError
 from iosg_cli.errors import IosgError
 from iosg_cli.fileio import atomic_write_json
@@ -32,6 +33,8 @@ class TSNTrainConfig:
     val_episodes: int = 300
     ways: int = 5
     augment: bool = True
+    colour_drop: float = 0.3        # share of episodes whose crops all lose their colour (grey, one hue, one colour)
+    leave_out: tuple = ()           # object sources (family names or prefixes) kept out of training
     seed: int = 0
     threads: int = 2
 
@@ -50,6 +53,38 @@ def _augment(x: torch.Tensor, rng: np.random.Generator) -> torch.Tensor:
     x = x.clone()
     x[:, :3] = (x[:, :3] * gain).clamp(0, 1)
     return x
+
+
+LUMA = torch.tensor([0.299, 0.587, 0.114])
+
+
+COLOUR_DROPS = ("grey", "hue", "uniform")
+
+
+def drop_colour(views: torch.Tensor, refs: torch.Tensor, rng: np.random.Generator, kind: str | None = None):
+    """The same colour change on every crop of an episode, so colour cannot tell its objects apart.
+
+    One of: greyscale; a hue rotation (chroma turned in the YIQ plane by one random angle); one uniform
+    colour times the luminance. Depth and mask channels are kept: the match has to come from shape and
+    shading. A change shared by the reference and the candidates never makes colour contradict identity.
+    """
+    x = torch.cat([refs, views]).clone()
+    rgb = x[:, :3]
+    luma = (rgb * LUMA[None, :, None, None]).sum(1, keepdim=True)
+    kind = kind or COLOUR_DROPS[int(rng.integers(len(COLOUR_DROPS)))]
+    if kind == "grey":
+        rgb = luma.expand_as(rgb)
+    elif kind == "hue":
+        a = float(rng.uniform(-np.pi, np.pi))
+        to_yiq = torch.tensor([[0.299, 0.587, 0.114], [0.596, -0.274, -0.322], [0.211, -0.523, 0.312]])
+        turn = torch.tensor([[1.0, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]], dtype=torch.float32)
+        m = torch.linalg.inv(to_yiq) @ turn @ to_yiq
+        rgb = torch.einsum("ij,njhw->nihw", m, rgb)
+    else:
+        colour = torch.from_numpy(rng.uniform(0.2, 1.0, 3).astype(np.float32))
+        rgb = luma * (colour / colour.max() * 1.4)[None, :, None, None]
+    x[:, :3] = rgb.clamp(0, 1)
+    return x[len(refs):], x[: len(refs)]
 
 
 def batch_hard_triplet(emb: torch.Tensor, labels: torch.Tensor, margin: float) -> torch.Tensor:
@@ -127,11 +162,18 @@ def train_tsn(data_dir: str | Path, run_dir: str | Path, model_config: TSNConfig
         val = load_split(data_dir, "val")
     except EmptySplitError:
         val = []                   # no validation split: train without validation (a damaged one is an error)
+    if cfg.leave_out:
+        train = [o for o in train if not source_of(o.family, cfg.leave_out)]
+        val = [o for o in val if not source_of(o.family, cfg.leave_out)]
+        if len(train) < 2:
+            raise IosgError(f"leaving out {', '.join(cfg.leave_out)} leaves {len(train)} training object(s)",
+                            source=str(data_dir), fix="leave out fewer sources")
     last = last_checkpoint(run_dir) if resume else None
     if last is not None:
         model = load_tsn(last)
         saved_cfg = json.loads((last / "trainer_state.json").read_text())["train_config"]
         cfg = TSNTrainConfig(**{**saved_cfg, "steps": cfg.steps, "threads": cfg.threads})
+        cfg.leave_out = tuple(cfg.leave_out)
     else:
         torch.manual_seed(cfg.seed)
         model = TSN(**model_config.to_dict())
@@ -151,6 +193,8 @@ def train_tsn(data_dir: str | Path, run_dir: str | Path, model_config: TSNConfig
         model.train()
         views, refs, labels = episode(train, cfg, rng, model_config.input_mode)
         if cfg.augment:
+            if cfg.colour_drop > 0 and rng.random() < cfg.colour_drop:
+                views, refs = drop_colour(views, refs, rng)
             views, refs = _augment(views, rng), _augment(refs, rng)
         terms = loss_terms(model, views, refs, labels, cfg, model_config.loss)
         loss = sum(terms.values())

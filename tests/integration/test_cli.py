@@ -119,6 +119,9 @@ def test_wheel_carries_the_scenes(tmp_path, root):
     names = zipfile.ZipFile(wheel).namelist()
     assert sum(n.startswith("iosg_cli/shipped_scenes/coordination/") for n in names) == 8
     assert sum(n.startswith("iosg_cli/shipped_scenes/training/") for n in names) >= 3
+    assert sum(n.startswith("iosg_cli/shipped_scenes/household/") for n in names) == 6
+    assert "iosg_cli/shipped_scenes/objects/014_lemon/texture_map.jpg" in names      # household and confusing objects
+    assert "iosg_cli/shipped_scenes/objects/README.md" in names
     assert "iosg_cli/app.py" in names
     assert "iosg_cli/shipped_zoo/tsn-default/model.safetensors" in names
     assert "iosg_cli/shipped_zoo/tsn-default/config.json" in names
@@ -131,12 +134,12 @@ def test_wheel_carries_the_scenes(tmp_path, root):
     res = subprocess.run([sys.executable, "-m", "iosg_cli", "scenes", "validate", "all"], capture_output=True,
                          text=True, cwd=tmp_path, env=env)
     assert res.returncode == 0, res.stderr
-    assert res.stdout.count("ok  ") == 16     # the shipped test scenes, found without a checkout
+    assert res.stdout.count("ok  ") == 18     # the shipped test scenes, found without a checkout
     res = subprocess.run([sys.executable, "-c", "import iosg_cli.scene.shipped as s; "
                           "print(s.shipped_root()); print(len(s.shipped_scene_files()))"],
                          capture_output=True, text=True, cwd=tmp_path, env=env)
     root_line, count = res.stdout.split()
-    assert root_line.startswith(str(site)) and int(count) == 16
+    assert root_line.startswith(str(site)) and int(count) == 18
     res = subprocess.run([sys.executable, "-c", "from iosg_cli.zoo.resolve import resolve_model; "
                           "print(resolve_model('zoo:tsn-default'))"], capture_output=True, text=True, cwd=tmp_path, env=env)
     assert res.stdout.strip().startswith(str(site)), res.stderr

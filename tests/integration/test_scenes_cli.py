@@ -16,7 +16,7 @@ def iosg(*args, **kw):
 def test_validate_takes_shipped_group_names(tmp_path):
     res = iosg("scenes", "validate", "all", cwd=tmp_path)
     assert res.returncode == 0, res.stderr
-    assert res.stdout.count("ok  ") == 16
+    assert res.stdout.count("ok  ") == 18      # coordination 8, exploration 4, confusing 6
     res = iosg("scenes", "validate", "coordination", "training", cwd=tmp_path)
     assert res.returncode == 0, res.stderr
     assert res.stdout.count("ok  ") == 8 + len(list((shipped_root() / "training").glob("*.yaml")))

@@ -157,6 +157,32 @@ def test_train_and_eval_tsn_through_the_cli(tiny_data, tmp_path):
     assert res.returncode == 2 and "fix:" in res.stderr
 
 
+def test_eval_tsn_selects_a_family_lists_worst_objects_and_trains_leaving_a_source_out(tiny_data, tmp_path):
+    families = {e["family"] for e in load_index(tiny_data)["objects"] if e["split"] == "train" and e["views"]}
+    assert "blocks" in families
+    run = tmp_path / "run"
+    res = iosg("train-tsn", "--data", str(tiny_data), "--run", str(run), "--steps", "2", "--width", "8",
+               "--objects-per-episode", "4", "--checkpoint-every", "2", "--leave-out", "blocks-extra")
+    assert res.returncode == 0, res.stderr
+    state = json.loads((run / "checkpoints" / "00000002" / "trainer_state.json").read_text())
+    assert state["train_config"]["leave_out"] == ["blocks-extra"]
+    sources = [a for f in families if f != "blocks-extra" for a in ("--leave-out", f)]
+    res = iosg("train-tsn", "--data", str(tiny_data), "--run", str(tmp_path / "none"), "--steps", "2",
+               *sources)                         # 'blocks' also drops 'blocks-extra': nothing is left
+    assert res.returncode == 2 and "leaves 0 training object" in res.stderr
+    out = tmp_path / "eval.json"
+    res = iosg("eval-tsn", "--data", str(tiny_data), "--model", str(run), "--split", "train:blocks", "--ways", "3",
+               "--episodes", "30", "--worst", "2", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    row = json.loads(out.read_text())["results"][0]
+    assert row["split"] == "train:blocks" and len(row["worst_objects"]) == 2
+    ordered = sorted(o["accuracy"] for o in row["per_object"])
+    assert [o["accuracy"] for o in row["worst_objects"]] == ordered[:2]
+    assert "lowest accuracy" in res.stdout
+    res = iosg("eval-tsn", "--data", str(tiny_data), "--model", str(run), "--split", "train:ycb", "--out", str(out))
+    assert res.returncode == 2 and "train:blocks" in res.stderr
+
+
 def _filled_checkpoint(folder, value):
     """A real checkpoint, written by save_tsn, whose weights and batch-norm statistics all equal ``value``."""
     model = TSN(width=8)

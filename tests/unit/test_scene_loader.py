@@ -45,7 +45,7 @@ def test_all_shipped_scenes_are_valid():
     files = shipped_scene_files()
     assert len([f for f in files if "coordination" in str(f)]) == 8
     assert len([f for f in files if "exploration" in str(f)]) == 4
-    assert len([f for f in files if "confusing" in str(f)]) == 4
+    assert len([f for f in files if "confusing" in str(f)]) == 6
     for f in files + shipped_scene_files("training"):
         load_scene(f)
 
