@@ -8,7 +8,7 @@ models:
     description: Target Similarity Network (ResNet-18 layout, width 16, crop-rgbd input, BCE + triplet), trained on CPU
     files:
       - {path: config.json, sha256: 0098a13dc8c490fb605763733013d6a49a2b2a5373fbe6cf09a45872a00c4cd8}
-      - {path: model.safetensors, sha256: 960055e7204278bda376e36b1985f7c7521da883b70ff69a6a110400f782db7e}
+      - {path: model.safetensors, sha256: 30773679397962a0d9adafded037ec2c64ace0866f2b2a7959550a9a05797edc}
     shipped: tsn-default
     license: MIT
     command: iosg gen-data --out DATA --workers 2 --seed 0 && iosg train-tsn --data DATA --run RUN --steps 4000 --seed 0

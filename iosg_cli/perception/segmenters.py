@@ -31,6 +31,7 @@ class DepthSegmenterConfig:
     depth_edge: float = 0.008           # metres of depth jump between neighbours that separates objects
     color_edge: tuple[int, int] = (20, 50)    # Canny thresholds on the Lab chroma channels
     min_pixels: int = 60
+    unseeded_pixels: int = 120         # foreground this large that no colour seed reaches gets a seed of its own
     ransac_iterations: int = 150
     seed: int = 0
 
@@ -94,6 +95,7 @@ class DepthSegmenter:
         dz[:, 1:] = np.maximum(dz[:, 1:], np.abs(np.diff(depth, axis=1)))
         dz[1:, :] = np.maximum(dz[1:, :], np.abs(np.diff(depth, axis=0)))
         edges = dz > cfg.depth_edge
+        depth_edges = cv2.dilate(edges.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
         grey = cv2.cvtColor(rgb[..., :3].astype(np.uint8), cv2.COLOR_RGB2GRAY)
         # colour edges on chromaticity (r, g over r + g + b): shading across one surface changes
         # brightness, not chromaticity
@@ -108,6 +110,15 @@ class DepthSegmenter:
         keep = 0
         for k in range(1, n):
             if stats[k, cv2.CC_STAT_AREA] >= cfg.min_pixels // 3:
+                keep += 1
+                markers[labels == k] = keep
+        # a surface whose texture shatters it into colour fragments too small to seed (a mottled fruit, a
+        # printed label) gets a seed from the part of its depth-cut region that no colour seed reaches
+        seeded = cv2.dilate((markers > 0).astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+        unseeded = (fg & ~depth_edges & ~seeded).astype(np.uint8)
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(unseeded, connectivity=4)
+        for k in range(1, n):
+            if stats[k, cv2.CC_STAT_AREA] >= cfg.unseeded_pixels:
                 keep += 1
                 markers[labels == k] = keep
         if keep == 0:

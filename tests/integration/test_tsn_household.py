@@ -219,3 +219,24 @@ def test_eval_similarity_names_bad_choices(tmp_path):
     res = iosg("eval-similarity", str(tmp_path / "missing.yaml"), "--out", str(tmp_path / "o.json"))
     assert res.returncode == 2 and "missing.yaml" in res.stderr
     assert not (tmp_path / "o.json").exists() and not (tmp_path / "similarity_pictures").exists()
+
+
+def test_depth_segmenter_gives_a_mottled_fruit_its_own_segment():
+    """household-02's plum: its texture shatters it into colour fragments too small to seed; its depth-cut
+    region seeds it instead, so the target has a segment of its own (before: none in any trial)."""
+    from iosg_cli.evaluation.runner import trial_seed
+    from iosg_cli.perception.segmenters import DepthSegmenter
+    from iosg_cli.scene.loader import load_scene
+    from iosg_cli.scene.shipped import resolve_shipped
+    from iosg_cli.sim.env import TabletopEnv
+
+    scene = load_scene(resolve_shipped("household-02")[0])
+    with TabletopEnv() as env:
+        env.load(scene, np.random.default_rng(trial_seed(0, scene.name, 0)))
+        obs, truth = env.observe(), env.truth()
+    target = truth.segmentation == truth.target_id
+    masks = DepthSegmenter().segment(obs.rgb, obs.depth, obs.camera)
+    own = [m for m in masks if np.bincount(truth.segmentation[m][truth.segmentation[m] >= 0]).argmax()
+           == truth.target_id]
+    assert own, "the plum has no segment of its own"
+    assert max((m & target).sum() for m in own) >= 0.8 * target.sum()
