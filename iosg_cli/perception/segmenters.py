@@ -31,6 +31,7 @@ class DepthSegmenterConfig:
     depth_edge: float = 0.008           # metres of depth jump between neighbours that separates objects
     color_edge: tuple[int, int] = (20, 50)    # Canny thresholds on the Lab chroma channels
     min_pixels: int = 60
+    fragment_pixels: int = 250         # touching segments under this size across no depth edge are joined
     unseeded_pixels: int = 120         # foreground this large that no colour seed reaches gets a seed of its own
     ransac_iterations: int = 150
     seed: int = 0
@@ -131,9 +132,52 @@ class DepthSegmenter:
         for k in range(1, keep + 1):
             m = markers == k
             m = (m | (cv2.dilate(m.astype(np.uint8), kernel) > 0) & lines) & fg
-            if m.sum() >= cfg.min_pixels:
+            if m.sum():
                 masks.append(m)
+        masks = merge_fragments(masks, depth_edges, cfg.fragment_pixels)
+        return [m for m in masks if m.sum() >= cfg.min_pixels]
+
+
+def merge_fragments(masks: list[np.ndarray], depth_edges: np.ndarray, fragment_pixels: int) -> list[np.ndarray]:
+    """Join touching fragments (segments under ``fragment_pixels``) across no depth edge, smallest first.
+
+    A checker or a print cut by colour edges falls apart into small pieces of one surface; they are joined
+    to each other (and to what they already formed), never to a whole segment, so a small visible part of
+    an object is not swallowed by the neighbour it touches.
+    """
+    import cv2
+
+    if not masks or fragment_pixels <= 0:
         return masks
+    h, w = masks[0].shape
+    labels = np.full((h, w), -1, np.int32)
+    for k, m in enumerate(masks):
+        labels[m] = k
+    sizes = np.array([int(m.sum()) for m in masks])
+    joined = np.zeros(len(masks), bool)
+    kernel = np.ones((3, 3), np.uint8)
+    while True:
+        best = (0, -1, -1)
+        for k in sorted(np.flatnonzero((sizes > 0) & (sizes < fragment_pixels)), key=lambda k: sizes[k]):
+            rows, cols = np.nonzero(labels == k)
+            r0, r1, c0, c1 = max(rows.min() - 1, 0), min(rows.max() + 2, h), max(cols.min() - 1, 0), min(cols.max() + 2, w)
+            own = labels[r0:r1, c0:c1] == k
+            ring = (cv2.dilate(own.astype(np.uint8), kernel) > 0) & ~own & ~depth_edges[r0:r1, c0:c1]
+            near = labels[r0:r1, c0:c1][ring]
+            counts = np.bincount(near[near >= 0], minlength=len(masks))
+            counts[k] = 0
+            counts[~((sizes < fragment_pixels) | joined)] = 0
+            j = int(np.argmax(counts))
+            if counts[j] >= 3:
+                best = (int(counts[j]), int(k), j)
+                break
+        if best[0] < 3:
+            return [labels == k for k in range(len(masks)) if sizes[k] > 0]
+        _, k, j = best
+        labels[labels == k] = j
+        sizes[j] += sizes[k]
+        sizes[k] = 0
+        joined[j] = True
 
 
 def paint(masks: list[np.ndarray], scores, shape) -> np.ndarray:

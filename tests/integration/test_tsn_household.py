@@ -240,3 +240,28 @@ def test_depth_segmenter_gives_a_mottled_fruit_its_own_segment():
            == truth.target_id]
     assert own, "the plum has no segment of its own"
     assert max((m & target).sum() for m in own) >= 0.8 * target.sum()
+
+
+def test_merge_fragments_joins_a_checker_but_never_swallows_a_small_part_into_a_whole_segment():
+    from iosg_cli.perception.segmenters import merge_fragments
+
+    h, w = 40, 60
+    squares = []
+    for r in range(2):                         # a 2 x 3 checker of 10 x 10 squares, one surface
+        for c in range(3):
+            m = np.zeros((h, w), bool)
+            m[5 + 10 * r:15 + 10 * r, 5 + 10 * c:15 + 10 * c] = True
+            squares.append(m)
+    block = np.zeros((h, w), bool)
+    block[5:35, 40:58] = True                  # a whole object (540 px) ...
+    part = np.zeros((h, w), bool)
+    part[25:35, 30:40] = True                  # ... touching a small visible part of another (100 px)
+    no_edges = np.zeros((h, w), bool)
+    merged = merge_fragments(squares + [block, part], no_edges, fragment_pixels=250)
+    sizes = sorted(int(m.sum()) for m in merged)
+    assert sizes == [100, 540, 600] or sizes == [540, 700]       # the checker is one segment
+    assert any(int(m.sum()) == 540 and not (m & part).any() for m in merged)   # the block did not take the part
+    edges = np.zeros((h, w), bool)
+    edges[:, 24:26] = True                     # a depth edge between checker columns keeps them apart
+    apart = merge_fragments(squares, edges, fragment_pixels=250)
+    assert len(apart) == 2 and sorted(int(m.sum()) for m in apart) == [200, 400]
