@@ -158,6 +158,20 @@ def write_png(path: str | Path, image: np.ndarray) -> Path:
     return atomic_write_bytes(path, buf.tobytes())
 
 
+def safe_file_name(text: str) -> str:
+    """``text`` with every character but letters, digits, '-', '_' and '.' replaced by '_' (a file name)."""
+    return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in text)
+
+
+def read_marker(path: Path) -> dict | None:
+    """The JSON object in a marker file a command left in its output folder; None if missing or unreadable."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
 def is_within(path: Path, folder: Path) -> bool:
     """True when ``path`` is ``folder`` or lies below it (compare resolved paths)."""
     return path == folder or folder in path.parents

@@ -27,6 +27,8 @@ import hashlib
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+import numpy as np
+
 from iosg_cli.errors import IosgError
 from iosg_cli.scene.colors import BLOCK_COLORS, parse_color
 from iosg_cli.scene.schema import ObjectSpec
@@ -131,23 +133,31 @@ def builtin_catalog(n_random_urdfs: int = 150, n_novel: int = 80, n_patches: int
     return out
 
 
-def urdf_extent(urdf: str | Path) -> float:
-    """Largest side (m) of a URDF's axis-aligned box as loaded, at scale 1."""
+def urdf_extents(urdfs: list[Path]) -> list[float]:
+    """Largest side (m) of each URDF's axis-aligned box as loaded, at scale 1 (one pybullet client for all)."""
     from iosg_cli.sim.client import direct_client
 
     client = direct_client()
+    out = []
     try:
-        body = client.loadURDF(str(urdf))
-        lo, hi = client.getAABB(body, -1)
-        for link in range(client.getNumJoints(body)):
-            a, b = client.getAABB(body, link)
-            lo, hi = [min(x, y) for x, y in zip(lo, a)], [max(x, y) for x, y in zip(hi, b)]
-        return float(max(h - lo_ for h, lo_ in zip(hi, lo)))
-    except Exception as exc:   # pybullet raises a bare error
-        raise IosgError(f"pybullet could not load the URDF ({exc})", source=str(urdf),
-                        fix="check the URDF and the mesh files it names") from None
+        for urdf in urdfs:
+            try:
+                body = client.loadURDF(str(urdf))
+            except Exception as exc:   # pybullet raises a bare error
+                raise IosgError(f"pybullet could not load the URDF ({exc})", source=str(urdf),
+                                fix="check the URDF and the mesh files it names") from None
+            boxes = [client.getAABB(body, link) for link in range(-1, client.getNumJoints(body))]
+            lo, hi = np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
+            out.append(float((hi - lo).max()))
+            client.removeBody(body)
     finally:
         client.disconnect()
+    return out
+
+
+def urdf_extent(urdf: str | Path) -> float:
+    """Largest side (m) of one URDF's axis-aligned box as loaded, at scale 1."""
+    return urdf_extents([Path(urdf)])[0]
 
 
 def fit_scale(extent: float, limit: float = MAX_EXTENT) -> float:
@@ -156,16 +166,19 @@ def fit_scale(extent: float, limit: float = MAX_EXTENT) -> float:
 
 
 def _object_folders(folder: Path) -> list[tuple[str, Path]]:
-    return [(sub.name, sorted(sub.glob("*.urdf"))[0]) for sub in sorted(p for p in folder.iterdir() if p.is_dir())
-            if any(sub.glob("*.urdf"))]
+    """(name, first .urdf) of every sub-folder holding one, by name."""
+    found = ((sub.name, sorted(sub.glob("*.urdf"))) for sub in sorted(p for p in folder.iterdir() if p.is_dir()))
+    return [(name, urdfs[0]) for name, urdfs in found if urdfs]
 
 
 def _plain(spec: ObjectSpec) -> ObjectSpec:
     return replace(spec, color=parse_color(PLAIN_COLOR), texture=None)
 
 
-def _urdf_spec(name: str, urdf: Path) -> ObjectSpec:
-    return ObjectSpec(name=name, urdf=str(urdf), scale=fit_scale(urdf_extent(urdf)))
+def _urdf_specs(found: list[tuple[str, Path]]) -> list[ObjectSpec]:
+    """One spec per (name, urdf), scaled to fit ``MAX_EXTENT``."""
+    extents = urdf_extents([urdf for _, urdf in found])
+    return [ObjectSpec(name=name, urdf=str(urdf), scale=fit_scale(e)) for (name, urdf), e in zip(found, extents)]
 
 
 def _require_folder(folder: Path) -> None:
@@ -191,8 +204,8 @@ def scanned_catalog(folder: str | Path, family: str = "ycb") -> list[CatalogObje
                         fix="give a folder with one sub-folder per object, each holding a .urdf")
     splits = scanned_splits([name for name, _ in found])
     out = []
-    for name, urdf in found:
-        spec, split = _urdf_spec(name, urdf), splits[name]
+    for spec in _urdf_specs(found):
+        name, split = spec.name, splits[spec.name]
         out.append(CatalogObject(f"{family}-{name}", family, split, spec, group=f"{split}/{family}"))
         plain_split = "untextured" if split == "test" else split
         out.append(CatalogObject(f"{family}-plain-{name}", f"{family}-plain", plain_split, _plain(spec),
@@ -212,8 +225,8 @@ def user_catalog(folder: str | Path, split: str | None = None, untextured: bool 
         split = f"{split}-untextured"
     family = f"user:{folder.name}" + ("-untextured" if untextured else "")
     out = []
-    for name, urdf in _object_folders(folder):
-        out.append(CatalogObject(f"{split}-{name}", family, split, _urdf_spec(name, urdf)))
+    for spec in _urdf_specs(_object_folders(folder)):
+        out.append(CatalogObject(f"{split}-{spec.name}", family, split, spec))
     for mesh in sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in MESH_SUFFIXES):
         out.append(CatalogObject(f"{split}-{mesh.stem}", family, split, ObjectSpec(name=mesh.stem, mesh=str(mesh))))
     if not out:

@@ -7,8 +7,9 @@ On disk (``DATA/``)::
                           refs_rgb / refs_depth / refs_mask likewise, meta (JSON text)
 
 ``views`` are crops of the object's segment in random clutter (poses,
-neighbours of its own clutter group (its split, or its family within the split) and lighting change per view); ``refs`` are crops
-of it alone in other poses (the reference images). One file per object,
+neighbours of its own clutter group (its split, or its family within the
+split) and lighting change per view); ``refs`` are crops of it alone in
+other poses (the reference images). One file per object,
 written atomically: an interrupted run resumes where it stopped, and a file
 made with another configuration is made again.
 """
@@ -27,7 +28,7 @@ from typing import Callable
 import numpy as np
 
 from iosg_cli.data.catalog import CatalogObject, placed
-from iosg_cli.fileio import atomic_write_bytes, atomic_write_json
+from iosg_cli.fileio import atomic_write_bytes, atomic_write_json, safe_file_name
 
 FORMAT_VERSION = 1
 
@@ -98,8 +99,7 @@ def _stack(crops):
 
 
 def object_file(out_dir: Path, obj: CatalogObject) -> Path:
-    safe = "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in obj.id)
-    return out_dir / "objects" / f"{safe}.npz"
+    return out_dir / "objects" / f"{safe_file_name(obj.id)}.npz"
 
 
 def generate_object(obj: CatalogObject, others: list[CatalogObject], cfg: GenDataConfig, out_dir: Path) -> dict:

@@ -7,14 +7,13 @@ the record holds one run's pictures, whole; an interrupted run leaves none.
 
 from __future__ import annotations
 
-import json
 import math
 import re
 from pathlib import Path
 
 import numpy as np
 
-from iosg_cli.fileio import atomic_write_json, check_replaceable_folder, is_within, write_png
+from iosg_cli.fileio import atomic_write_json, check_replaceable_folder, is_within, read_marker, write_png
 
 RECORD_MARKER = "iosg-record.json"
 TRIAL = re.compile(r"^trial_\d{3,}$")
@@ -116,10 +115,7 @@ def _only_steps(trial: Path) -> bool:
 
 def is_previous_record(folder: Path) -> bool:
     """True for a folder ``iosg eval --record`` wrote: its marker, and scene folders of trial_NNN/step_NN.png only."""
-    try:
-        if json.loads((folder / RECORD_MARKER).read_text()).get("command") != "eval":
-            return False
-    except (OSError, ValueError, AttributeError):
+    if (read_marker(folder / RECORD_MARKER) or {}).get("command") != "eval":
         return False
     for scene in folder.iterdir():
         if scene.name == RECORD_MARKER:

@@ -134,17 +134,13 @@ def scene_picture(obs, result, is_target: np.ndarray, title: str) -> np.ndarray:
     return np.concatenate(parts, axis=1)
 
 
-def safe_picture_name(scene_name: str) -> str:
-    return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in scene_name) + ".png"
-
-
 def evaluate_similarity(scene_files: list[Path], cfg: SimilarityEvalConfig, pictures: Path | None = None,
                         progress: Callable[[TrialRanking], None] | None = None, similarity_backend=None) -> dict:
     """Rank the target's segment on every trial of every scene; one picture per scene (its first ranked trial).
 
     ``similarity_backend``: an object with ``score`` used instead of building ``cfg.similarity``.
     """
-    from iosg_cli.fileio import write_png
+    from iosg_cli.fileio import safe_file_name, write_png
     from iosg_cli.perception.registry import SEGMENTERS, SIMILARITY
     from iosg_cli.scene.loader import load_scene
     from iosg_cli.sim.env import TabletopEnv
@@ -165,7 +161,7 @@ def evaluate_similarity(scene_files: list[Path], cfg: SimilarityEvalConfig, pict
                 if pictures is not None and scored is not None and not drawn:
                     result, is_target = scored
                     title = f"{scene.name} trial {trial}: rank {ranking.rank or '-'}"
-                    write_png(pictures / safe_picture_name(scene.name), scene_picture(obs, result, is_target, title))
+                    write_png(pictures / f"{safe_file_name(scene.name)}.png", scene_picture(obs, result, is_target, title))
                     drawn = True
                 if progress:
                     progress(ranking)
@@ -177,12 +173,9 @@ def evaluate_similarity(scene_files: list[Path], cfg: SimilarityEvalConfig, pict
 
 def is_previous_pictures(folder: Path) -> bool:
     """A folder ``iosg eval-similarity --pictures`` wrote: its marker and scene pictures only."""
-    import json
+    from iosg_cli.fileio import read_marker
 
-    try:
-        if json.loads((folder / PICTURES_MARKER).read_text()).get("command") != "eval-similarity":
-            return False
-    except (OSError, ValueError, AttributeError):
+    if (read_marker(folder / PICTURES_MARKER) or {}).get("command") != "eval-similarity":
         return False
     return all(e.name == PICTURES_MARKER or (PICTURE.match(e.name) and e.is_file() and not e.is_symlink())
                for e in folder.iterdir())

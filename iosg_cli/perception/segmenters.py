@@ -151,30 +151,35 @@ def merge_fragments(masks: list[np.ndarray], depth_edges: np.ndarray, fragment_p
         return masks
     h, w = masks[0].shape
     labels = np.full((h, w), -1, np.int32)
+    boxes = []                                   # (r0, r1, c0, c1) of each segment, one pixel of margin
     for k, m in enumerate(masks):
         labels[m] = k
-    sizes = np.array([int(m.sum()) for m in masks])
+        rows, cols = np.flatnonzero(m.any(axis=1)), np.flatnonzero(m.any(axis=0))
+        boxes.append((max(rows[0] - 1, 0), min(rows[-1] + 2, h), max(cols[0] - 1, 0), min(cols[-1] + 2, w)))
+    sizes = np.bincount(labels[labels >= 0], minlength=len(masks))
     joined = np.zeros(len(masks), bool)
     kernel = np.ones((3, 3), np.uint8)
     while True:
-        best = (0, -1, -1)
+        merge = None
         for k in sorted(np.flatnonzero((sizes > 0) & (sizes < fragment_pixels)), key=lambda k: sizes[k]):
-            rows, cols = np.nonzero(labels == k)
-            r0, r1, c0, c1 = max(rows.min() - 1, 0), min(rows.max() + 2, h), max(cols.min() - 1, 0), min(cols.max() + 2, w)
+            r0, r1, c0, c1 = boxes[k]
             own = labels[r0:r1, c0:c1] == k
             ring = (cv2.dilate(own.astype(np.uint8), kernel) > 0) & ~own & ~depth_edges[r0:r1, c0:c1]
             near = labels[r0:r1, c0:c1][ring]
             counts = np.bincount(near[near >= 0], minlength=len(masks))
             counts[k] = 0
-            counts[~((sizes < fragment_pixels) | joined)] = 0
+            counts[~((sizes < fragment_pixels) | joined)] = 0      # fragments join fragments, never a whole segment
             j = int(np.argmax(counts))
             if counts[j] >= 3:
-                best = (int(counts[j]), int(k), j)
+                merge = int(k), j
                 break
-        if best[0] < 3:
+        if merge is None:
             return [labels == k for k in range(len(masks)) if sizes[k] > 0]
-        _, k, j = best
-        labels[labels == k] = j
+        k, j = merge
+        r0, r1, c0, c1 = boxes[k]
+        window = labels[r0:r1, c0:c1]
+        window[window == k] = j
+        boxes[j] = (min(boxes[j][0], r0), max(boxes[j][1], r1), min(boxes[j][2], c0), max(boxes[j][3], c1))
         sizes[j] += sizes[k]
         sizes[k] = 0
         joined[j] = True

@@ -56,8 +56,7 @@ def _augment(x: torch.Tensor, rng: np.random.Generator) -> torch.Tensor:
 
 
 LUMA = torch.tensor([0.299, 0.587, 0.114])
-
-
+TO_YIQ = torch.tensor([[0.299, 0.587, 0.114], [0.596, -0.274, -0.322], [0.211, -0.523, 0.312]])
 COLOUR_DROPS = ("grey", "hue", "uniform")
 
 
@@ -76,9 +75,8 @@ def drop_colour(views: torch.Tensor, refs: torch.Tensor, rng: np.random.Generato
         rgb = luma.expand_as(rgb)
     elif kind == "hue":
         a = float(rng.uniform(-np.pi, np.pi))
-        to_yiq = torch.tensor([[0.299, 0.587, 0.114], [0.596, -0.274, -0.322], [0.211, -0.523, 0.312]])
         turn = torch.tensor([[1.0, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]], dtype=torch.float32)
-        m = torch.linalg.inv(to_yiq) @ turn @ to_yiq
+        m = torch.linalg.inv(TO_YIQ) @ turn @ TO_YIQ
         rgb = torch.einsum("ij,njhw->nihw", m, rgb)
     else:
         colour = torch.from_numpy(rng.uniform(0.2, 1.0, 3).astype(np.float32))
