@@ -31,7 +31,11 @@ def gen_data_command(
     patched: int = typer.Option(150, "--patched", min=0, help="random_urdfs with random patch textures (known)."),
     novel: int = typer.Option(80, "--novel", min=0, help="random_urdfs with noise textures (the novel split)."),
     limit: Optional[int] = typer.Option(None, "--limit", min=1, help="At most this many objects (tiny datasets)."),
-    workers: int = typer.Option(1, "--workers", "-w", min=1),
+    workers: int = typer.Option(1, "--workers", "-w", min=1, help="Parallel workers (processes, or Ray tasks)."),
+    backend: str = typer.Option("local", "--backend", help="local (processes on this machine) or ray "
+                                                           "(pip install 'iosg[ray]'); the same files either way."),
+    ray_address: Optional[str] = typer.Option(None, "--ray-address", help="Ray cluster to join ('auto', HOST:PORT); "
+                                                                          "default: start a local Ray instance."),
     seed: int = typer.Option(0, "--seed"),
 ):
     """Render segment crops and reference images of every object; splits by object; resumable."""
@@ -41,6 +45,9 @@ def gen_data_command(
     from iosg_cli.data.gendata import GenDataConfig, generate
     from iosg_cli.fileio import check_output_dir
 
+    from iosg_cli.parallel.executor import ExecutorConfig
+
+    executor = ExecutorConfig(backend, workers, ray_address).validate()
     check_output_dir(out, "--out")                  # a file there, or above it: said before any rendering
     catalog = [] if only_objects else builtin_catalog(random_urdfs, novel, patched)
     if not only_objects:
@@ -53,7 +60,7 @@ def gen_data_command(
     cfg = GenDataConfig(views_per_object=views, refs_per_object=refs, crop_size=crop_size, seed=seed)
     with progress_bar() as bar:
         task = bar.add_task(f"rendering {len(catalog)} objects", total=len(catalog))
-        index = generate(out, catalog, cfg, workers, progress=lambda e: bar.advance(task))
+        index = generate(out, catalog, cfg, workers, progress=lambda e: bar.advance(task), executor=executor)
     counts = Counter(e["split"] for e in index["objects"] if e.get("views"))
     skipped = [e["id"] for e in index["objects"] if not e.get("views")]
     console.print(escape(f"wrote {out / 'index.json'}: " + ", ".join(f"{s} {n}" for s, n in sorted(counts.items())) +

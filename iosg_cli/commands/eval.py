@@ -33,7 +33,12 @@ def eval_command(
     policy: str = typer.Option("heuristic", "--policy", "-p", help="Policy name (random, heuristic, ...)."),
     trials: int = typer.Option(5, "--trials", "-n", min=1, help="Trials per scene."),
     seed: int = typer.Option(0, "--seed", help="Run seed: the same seed gives the same results."),
-    workers: int = typer.Option(1, "--workers", "-w", min=1, help="Parallel worker processes."),
+    workers: int = typer.Option(1, "--workers", "-w", min=1, help="Parallel workers (processes, or Ray tasks)."),
+    backend: str = typer.Option("local", "--backend", help="local (processes on this machine) or ray "
+                                                           "(pip install 'iosg[ray]'); same results for a seed."),
+    ray_address: Optional[str] = typer.Option(None, "--ray-address", help="Ray cluster to join ('auto': the one "
+                                                                          "'ray start' runs here; HOST:PORT). "
+                                                                          "Default: start a local Ray instance."),
     out: Path = typer.Option(Path("results.json"), "--out", "-o", help="JSON report to write."),
     record: Optional[Path] = typer.Option(None, "--record", help="New (or empty) folder for per-step PNGs "
                                           "(SCENE/trial_NNN/step_NN.png), put in place whole when the run ends. A "
@@ -63,7 +68,10 @@ def eval_command(
     from iosg_cli.evaluation.report import write_report
     from iosg_cli.evaluation.runner import EvalConfig, EvaluationInterrupted, run_evaluation, summarise
     from iosg_cli.fileio import check_output_file, refuse_input_as_output
+    from iosg_cli.parallel.executor import ExecutorConfig
     from iosg_cli.policy import POLICIES
+
+    ExecutorConfig(backend, workers, ray_address).validate()     # before anything is read or made
 
     factory = POLICIES.get(policy)
     learned = getattr(factory, "learned", False)
@@ -116,7 +124,8 @@ def eval_command(
         raise IosgError(f"policy {policy!r} keeps no memory of failed motions", source="--repeat-failed",
                         fix="use --repeat-failed with iosg-coordinator or gti-coordinator")
     pictures, made = _start_record(record)
-    config = EvalConfig(policy=policy, trials=trials, seed=seed, workers=workers,
+    config = EvalConfig(policy=policy, trials=trials, seed=seed, workers=workers, backend=backend,
+                        ray_address=ray_address,
                         record_dir=str(pictures) if pictures else None, max_motions=max_motions,
                         similarity=similarity, segmenter=segmenter, model=similarity_model, policy_options=options)
     try:

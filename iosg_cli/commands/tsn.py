@@ -26,6 +26,9 @@ def train_tsn_command(
     colour_drop: float = typer.Option(0.3, "--colour-drop", min=0.0, max=1.0,
                                       help="Share of episodes whose crops all lose their colour (greyscale, one "
                                            "hue rotation or one uniform colour), so shape has to decide."),
+    colour_neighbours: float = typer.Option(0.3, "--colour-neighbours", min=0.0, max=1.0,
+                                            help="Share of episodes made of one object and the objects nearest "
+                                                 "it in mean colour (hard negatives: same colour, other shape)."),
     leave_out: List[str] = typer.Option([], "--leave-out", help="Object source kept out of training and validation "
                                                                 "(a family, e.g. 'ycb' drops ycb and ycb-plain); "
                                                                 "repeatable. For leave-one-source-out checks."),
@@ -45,7 +48,8 @@ def train_tsn_command(
         raise IosgError(str(exc), source="train-tsn options", fix="see 'iosg train-tsn --help'") from None
     cfg = TSNTrainConfig(steps=steps, lr=lr, objects_per_episode=objects_per_episode,
                          checkpoint_every=checkpoint_every, val_every=checkpoint_every, seed=seed,
-                         colour_drop=colour_drop, leave_out=tuple(leave_out), threads=threads)
+                         colour_drop=colour_drop, colour_neighbours=colour_neighbours,
+                         leave_out=tuple(leave_out), threads=threads)
     with progress_bar() as bar:
         task = bar.add_task("training TSN", total=steps)
 

@@ -102,20 +102,22 @@ def object_file(out_dir: Path, obj: CatalogObject) -> Path:
     return out_dir / "objects" / f"{safe_file_name(obj.id)}.npz"
 
 
-def generate_object(obj: CatalogObject, others: list[CatalogObject], cfg: GenDataConfig, out_dir: Path) -> dict:
-    """All crops of one object; returns its index entry (skips the work if its file is up to date)."""
-    path = object_file(out_dir, obj)
-    entry = {"id": obj.id, "family": obj.family, "split": obj.split, "file": str(path.relative_to(out_dir))}
-    if obj.spec.scale != 1.0:
-        entry["scale"] = obj.spec.scale
-    if path.exists():
-        try:
-            with np.load(path) as data:
-                meta = json.loads(str(data["meta"]))
-            if meta.get("config") == cfg.digest():
-                return {**entry, "views": meta["views"], "refs": meta["refs"]}
-        except Exception:   # unreadable leftovers are made again
-            pass
+def up_to_date(path: Path, cfg: GenDataConfig) -> dict | None:
+    """The crop counts of an object file made with ``cfg``; None when it is missing, stale or unreadable."""
+    if not path.exists():
+        return None
+    try:
+        with np.load(path) as data:
+            meta = json.loads(str(data["meta"]))
+        if meta.get("config") == cfg.digest():
+            return {"views": meta["views"], "refs": meta["refs"]}
+    except Exception:   # unreadable leftovers are made again
+        pass
+    return None
+
+
+def render_object(obj: CatalogObject, others: list[CatalogObject], cfg: GenDataConfig) -> tuple[dict, bytes | None]:
+    """All crops of one object: ({"views", "refs"[, "skipped"]}, the .npz file's bytes or None)."""
     rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, zlib.crc32(obj.id.encode())]))
 
     def collect(count: int, alone: bool) -> list:
@@ -131,38 +133,78 @@ def generate_object(obj: CatalogObject, others: list[CatalogObject], cfg: GenDat
     views = collect(cfg.views_per_object, alone=False)
     refs = collect(cfg.refs_per_object, alone=True)
     if not views or not refs:
-        return {**entry, "views": 0, "refs": 0, "skipped": "never visible enough"}
+        return {"views": 0, "refs": 0, "skipped": "never visible enough"}, None
     vr, vd, vm = _stack(views)
     rr, rd, rm = _stack(refs)
     meta = json.dumps({"config": cfg.digest(), "views": len(views), "refs": len(refs), "id": obj.id})
     buf = io.BytesIO()
     np.savez_compressed(buf, views_rgb=vr, views_depth=vd, views_mask=vm, refs_rgb=rr, refs_depth=rd, refs_mask=rm,
                         meta=np.array(meta))
-    atomic_write_bytes(path, buf.getvalue())
-    return {**entry, "views": len(views), "refs": len(refs)}
+    return {"views": len(views), "refs": len(refs)}, buf.getvalue()
 
 
-def _job(args):
+def entry_of(obj: CatalogObject, out_dir: Path) -> dict:
+    entry = {"id": obj.id, "family": obj.family, "split": obj.split,
+             "file": str(object_file(out_dir, obj).relative_to(out_dir))}
+    if obj.spec.scale != 1.0:
+        entry["scale"] = obj.spec.scale
+    return entry
+
+
+def generate_object(obj: CatalogObject, others: list[CatalogObject], cfg: GenDataConfig, out_dir: Path) -> dict:
+    """All crops of one object, written to its file; returns its index entry (no work if the file is up to date)."""
+    path = object_file(out_dir, obj)
+    done = up_to_date(path, cfg)
+    if done is not None:
+        return {**entry_of(obj, out_dir), **done}
+    counts, data = render_object(obj, others, cfg)
+    if data is not None:
+        atomic_write_bytes(path, data)
+    return {**entry_of(obj, out_dir), **counts}
+
+
+def with_paths(obj: CatalogObject, path: Callable) -> CatalogObject:
+    """``obj`` with its files (URDF, mesh, texture image) passed through ``path``."""
+    from dataclasses import replace
+
+    spec = obj.spec
+    texture = spec.texture
+    if texture is not None and texture.path:
+        texture = replace(texture, path=path(texture.path))
+    return replace(obj, spec=replace(spec, urdf=path(spec.urdf), mesh=path(spec.mesh), texture=texture))
+
+
+def _absolute(p):
+    return None if p is None else str(Path(p).resolve())
+
+
+def catalog_files(objects: list[CatalogObject]) -> list[Path]:
+    """The files remote workers need: the folders of the objects' URDFs and meshes, texture images."""
+    files = set()
+    for o in objects:
+        for p in (o.spec.urdf, o.spec.mesh):
+            if p:
+                files.add(Path(p).resolve().parent)
+        if o.spec.texture is not None and o.spec.texture.path:
+            files.add(Path(o.spec.texture.path).resolve())
+    return sorted(files)
+
+
+def _render_job(job, view) -> tuple[dict, bytes | None]:
     from iosg_cli.errors import IosgError
 
-    obj, _, _, out_dir = args
+    obj, others, cfg = job
+    obj, others = with_paths(obj, view.path), [with_paths(o, view.path) for o in others]
     try:
-        return generate_object(*args)
+        return render_object(obj, others, cfg)
     except IosgError as exc:   # an object the simulator cannot load is reported, not fatal
-        return {"id": obj.id, "family": obj.family, "split": obj.split,
-                "file": str(object_file(out_dir, obj).relative_to(out_dir)), "views": 0, "refs": 0,
-                "skipped": str(exc).splitlines()[0]}
-
-
-def _worker_init():
-    from iosg_cli.sim.client import mute_native_stdout
-
-    mute_native_stdout()
+        return {"views": 0, "refs": 0, "skipped": str(exc).splitlines()[0]}, None
 
 
 def generate(out_dir: str | Path, catalog: list[CatalogObject], cfg: GenDataConfig, workers: int = 1,
-             progress: Callable[[dict], None] | None = None) -> dict:
-    """Generate (or complete) a dataset; writes index.json last."""
+             progress: Callable[[dict], None] | None = None, executor=None) -> dict:
+    """Generate (or complete) a dataset; object files are written by this process as they arrive (a rerun
+    resumes), index.json last. ``executor``: an ``ExecutorConfig`` (default: ``workers`` local processes)."""
     out_dir = Path(out_dir)
     (out_dir / "objects").mkdir(parents=True, exist_ok=True)
     ids = [o.id for o in catalog]
@@ -176,21 +218,35 @@ def generate(out_dir: str | Path, catalog: list[CatalogObject], cfg: GenDataConf
     for o in catalog:
         by_split.setdefault(o.split, []).append(o)
         by_group.setdefault(o.clutter_group, []).append(o)
-    jobs = [(o, [x for x in by_group[o.clutter_group] if x.id != o.id], cfg, out_dir) for o in catalog]
-    entries = []
-    if workers <= 1:
-        for job in jobs:
-            entries.append(_job(job))
+    absolute = {o.id: with_paths(o, _absolute) for o in catalog}    # a worker has another working folder
+    entries: dict[int, dict] = {}
+    jobs, slots = [], []
+    for k, o in enumerate(catalog):
+        done = up_to_date(object_file(out_dir, o), cfg)
+        if done is not None:
+            entries[k] = {**entry_of(o, out_dir), **done}
             if progress:
-                progress(entries[-1])
-    else:
-        import multiprocessing as mp
+                progress(entries[k])
+            continue
+        neighbours = [absolute[x.id] for x in by_group[o.clutter_group] if x.id != o.id]
+        jobs.append((absolute[o.id], neighbours, cfg))
+        slots.append(k)
 
-        with mp.get_context("spawn").Pool(workers, initializer=_worker_init) as pool:
-            for entry in pool.imap(_job, jobs):
-                entries.append(entry)
-                if progress:
-                    progress(entry)
+    def store(j: int, result) -> None:      # on the driver, as each object arrives: a rerun resumes from here
+        k = slots[j]
+        counts, data = result
+        if data is not None:
+            atomic_write_bytes(object_file(out_dir, catalog[k]), data)
+        entries[k] = {**entry_of(catalog[k], out_dir), **counts}
+        if progress:
+            progress(entries[k])
+
+    from iosg_cli.parallel.executor import ExecutorConfig, make_executor
+
+    with make_executor(executor or ExecutorConfig(workers=workers)) as pool:
+        files = catalog_files(list(absolute.values())) if pool.backend == "ray" and jobs else []
+        pool.map(_render_job, jobs, files, store)
+    entries = [entries[k] for k in range(len(catalog))]
     index = {"version": FORMAT_VERSION, "config": asdict(cfg), "objects": entries,
              "splits": {s: sum(1 for e in entries if e["split"] == s and e["views"]) for s in sorted(by_split)}}
     existing = out_dir / "index.json"

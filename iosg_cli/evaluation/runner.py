@@ -1,24 +1,22 @@
-"""The trial runner: scenes x trials, serial or in parallel processes, same results either way.
+"""The trial runner: scenes x trials, serial, in parallel processes or on Ray, same results either way.
 
 Each trial gets its own simulator client and a seed derived from
 (seed, scene name, trial index) only, so the worker that runs it and the order
 of scenes never change its result.
 
-Worker processes end with their parent: SIGINT and SIGTERM stop the run in the
+The parallel back ends are ``iosg_cli.parallel``'s executors. Local worker processes end with their parent: SIGINT and SIGTERM stop the run in the
 parent (``EvaluationInterrupted``) after the workers are terminated, and a
 worker whose parent disappears (even by SIGKILL) exits on its own.
 """
 
 from __future__ import annotations
 
-import os
 import signal
 import threading
 import time
 import zlib
-from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Callable
 
@@ -35,6 +33,8 @@ class EvalConfig:
     trials: int = 5
     seed: int = 0
     workers: int = 1
+    backend: str = "local"              # local processes or ray (iosg_cli.parallel)
+    ray_address: str | None = None      # ray: None starts a local instance, 'auto' joins a running cluster
     record_dir: str | None = None
     max_motions: int | None = None      # overrides the scenes' limits
     policy_options: tuple = ()          # (key, value) pairs passed to the policy factory
@@ -107,30 +107,33 @@ def run_trial(scene_file: str, trial: int, config: EvalConfig) -> TrialResult:
                        anomalies=episode.anomalies, steps=episode.steps, lookahead_tries=episode.lookahead_tries)
 
 
-def _run_job(job):
-    return run_trial(*job)
+def _eval_job(job, view):
+    """One trial wherever it runs: the driver's scene and model paths read through ``view``; the result
+    names the driver's scene file, so that every back end reports the same."""
+    scene_file, trial, config = job
+    local = replace(config, model=view.path(config.model),
+                    policy_options=tuple((k, view.path(v) if k == "model" else v) for k, v in config.policy_options))
+    result = run_trial(view.path(scene_file), trial, local)
+    result.file = scene_file
+    return result
 
 
-def _exit_when_orphaned(parent: int, interval: float = 0.25) -> None:
-    while True:
-        time.sleep(interval)
-        if os.getppid() != parent:
-            os._exit(1)
+def _job_files(scene_files: list[Path], config: EvalConfig) -> list[Path]:
+    """What remote workers need: the scenes with the files they name, and the models."""
+    from iosg_cli.evaluation.inputs import scene_inputs
+
+    files: list[Path] = []
+    for f in scene_files:
+        files += scene_inputs(f)
+    for model in [config.model, dict(config.policy_options).get("model")]:
+        if model and Path(model).exists():
+            files.append(Path(model).resolve())
+    return files
 
 
-def _worker_init(parent: int, threads: int = 1):
-    """Workers leave SIGINT to their parent (which stops them) and exit if the parent disappears.
-
-    Each worker's math libraries (torch, OpenMP) get ``threads`` threads, the cores shared out
-    between the workers: oversubscribed threads make a learned policy many times slower.
-    """
-    from iosg_cli.sim.client import mute_native_stdout
-
-    for name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[name] = str(threads)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    threading.Thread(target=_exit_when_orphaned, args=(parent,), daemon=True, name="orphan-watch").start()
-    mute_native_stdout()
+def _absolute(path: str | None) -> str | None:
+    """A path the driver can see, made absolute (a worker has another working folder); names pass as they are."""
+    return str(Path(path).resolve()) if path and Path(path).exists() else path
 
 
 @contextmanager
@@ -151,20 +154,6 @@ def _signals_raise():
         signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
 
 
-def _stop_workers(pool: ProcessPoolExecutor, grace: float = 2.0) -> None:
-    """Terminate the pool's worker processes now (a running trial is abandoned)."""
-    processes = list((getattr(pool, "_processes", None) or {}).values())
-    for proc in processes:
-        if proc.is_alive():
-            proc.terminate()
-    deadline = time.monotonic() + grace
-    for proc in processes:
-        proc.join(max(0.0, deadline - time.monotonic()))
-        if proc.is_alive():
-            proc.kill()
-            proc.join(1.0)
-
-
 def run_evaluation(scene_files: list[Path], config: EvalConfig,
                    progress: Callable[[TrialResult], None] | None = None) -> list[TrialResult]:
     """All trials of all scenes; results in (scene, trial) order whatever the worker count.
@@ -172,33 +161,20 @@ def run_evaluation(scene_files: list[Path], config: EvalConfig,
     SIGTERM (and SIGINT) stop the run: workers are terminated before ``EvaluationInterrupted``
     (or KeyboardInterrupt) reaches the caller; no result is returned.
     """
-    jobs = [(str(f), t, config) for f in scene_files for t in range(config.trials)]
-    results: list[TrialResult] = []
-    with _signals_raise():
-        if config.workers <= 1:
-            for job in jobs:
-                res = _run_job(job)
-                results.append(res)
-                if progress:
-                    progress(res)
-            return results
-        import multiprocessing as mp
+    from iosg_cli.parallel.executor import ExecutorConfig, make_executor
 
-        threads = max(1, (os.cpu_count() or 1) // config.workers)
-        pool = ProcessPoolExecutor(max_workers=config.workers, mp_context=mp.get_context("spawn"),
-                                   initializer=_worker_init, initargs=(os.getpid(), threads))
-        try:
-            futures = [pool.submit(_run_job, job) for job in jobs]   # not map: it cancels futures the pool
-            for future in futures:                                   # then fails to mark broken
-                res = future.result()
-                results.append(res)
-                if progress:
-                    progress(res)
-        except BaseException:
-            _stop_workers(pool)
-            raise
-        finally:
-            pool.shutdown(wait=True)
+    executor_cfg = ExecutorConfig(config.backend, config.workers, config.ray_address).validate()
+    if config.record_dir and executor_cfg.backend == "ray" and config.ray_address:
+        from iosg_cli.errors import IosgError
+
+        raise IosgError("step pictures are written by the workers, on their own nodes", source="--record",
+                        fix="record with --backend local, or with Ray started here (no --ray-address)")
+    run_config = replace(config, model=_absolute(config.model),
+                         policy_options=tuple((k, _absolute(v) if k == "model" else v) for k, v in config.policy_options))
+    jobs = [(str(f), t, run_config) for f in scene_files for t in range(config.trials)]
+    with _signals_raise(), make_executor(executor_cfg) as executor:
+        files = _job_files(scene_files, run_config) if executor.backend == "ray" else []
+        results = executor.map(_eval_job, jobs, files, (lambda k, r: progress(r)) if progress else None)
     return results
 
 
@@ -236,6 +212,7 @@ def summarise(results: list[TrialResult], config: EvalConfig) -> dict:
         "seed": config.seed,
         "trials_per_case": config.trials,
         "workers": config.workers,
+        "backend": config.backend,
         "policy_options": dict(config.policy_options),
         "similarity": config.similarity,
         "segmenter": config.segmenter if config.similarity else None,

@@ -34,6 +34,7 @@ class TSNTrainConfig:
     ways: int = 5
     augment: bool = True
     colour_drop: float = 0.3        # share of episodes whose crops all lose their colour (grey, one hue, one colour)
+    colour_neighbours: float = 0.3  # share of episodes of one object and the objects nearest it in colour
     leave_out: tuple = ()           # object sources (family names or prefixes) kept out of training
     seed: int = 0
     threads: int = 2
@@ -94,9 +95,36 @@ def batch_hard_triplet(emb: torch.Tensor, labels: torch.Tensor, margin: float) -
     return F.relu(hardest_pos - hardest_neg + margin).mean()
 
 
-def episode(objects: list[ObjectCrops], cfg: TSNTrainConfig, rng: np.random.Generator, mode: str):
-    """P objects x K views and one reference each."""
-    chosen = rng.choice(len(objects), size=min(cfg.objects_per_episode, len(objects)), replace=False)
+def mean_colours(objects: list[ObjectCrops]) -> np.ndarray:
+    """(N, 3) mean RGB (0-1) of each object's masked pixels over its reference crops."""
+    out = np.zeros((len(objects), 3), np.float32)
+    for k, obj in enumerate(objects):
+        pixels = [c.rgb[c.mask.astype(bool)] for c in obj.refs]
+        pixels = np.concatenate(pixels) if pixels else np.zeros((0, 3))
+        out[k] = pixels.mean(axis=0) / 255.0 if len(pixels) else 0.5
+    return out
+
+
+def colour_neighbour_pick(colours: np.ndarray, size: int, rng: np.random.Generator, pool: int = 3) -> np.ndarray:
+    """One random object and ``size - 1`` others drawn from the ``pool * size`` nearest it in mean colour.
+
+    Hard negatives: objects of nearly one colour that only shape, texture or depth tell apart (a red
+    triangle beside a red half-cylinder, a tennis ball beside a softball).
+    """
+    size = min(size, len(colours))
+    anchor = int(rng.integers(len(colours)))
+    dist = np.linalg.norm(colours - colours[anchor], axis=1)
+    dist[anchor] = -1.0
+    near = np.argsort(dist, kind="stable")[1: 1 + max(pool * size, size - 1)]
+    return np.concatenate([[anchor], rng.choice(near, size=size - 1, replace=False)]).astype(int)
+
+
+def episode(objects: list[ObjectCrops], cfg: TSNTrainConfig, rng: np.random.Generator, mode: str,
+            colours: np.ndarray | None = None):
+    """P objects x K views and one reference each; with ``colours``, the objects are colour neighbours."""
+    size = min(cfg.objects_per_episode, len(objects))
+    chosen = (rng.choice(len(objects), size=size, replace=False) if colours is None
+              else colour_neighbour_pick(colours, size, rng))
     views, refs, labels = [], [], []
     for label, idx in enumerate(chosen):
         obj = objects[int(idx)]
@@ -170,6 +198,7 @@ def train_tsn(data_dir: str | Path, run_dir: str | Path, model_config: TSNConfig
     if last is not None:
         model = load_tsn(last)
         saved_cfg = json.loads((last / "trainer_state.json").read_text())["train_config"]
+        saved_cfg.setdefault("colour_neighbours", 0.0)       # runs from before colour-neighbour episodes
         cfg = TSNTrainConfig(**{**saved_cfg, "steps": cfg.steps, "threads": cfg.threads})
         cfg.leave_out = tuple(cfg.leave_out)
     else:
@@ -186,10 +215,12 @@ def train_tsn(data_dir: str | Path, run_dir: str | Path, model_config: TSNConfig
     (run_dir).mkdir(parents=True, exist_ok=True)
     atomic_write_json(run_dir / "run.json", {"model": model_config.to_dict(), "train": asdict(cfg),
                                              "data": str(data_dir)})
+    colours = mean_colours(train) if cfg.colour_neighbours > 0 else None
     t0 = time.perf_counter()
     while step < cfg.steps:
         model.train()
-        views, refs, labels = episode(train, cfg, rng, model_config.input_mode)
+        hard = cfg.colour_neighbours > 0 and rng.random() < cfg.colour_neighbours
+        views, refs, labels = episode(train, cfg, rng, model_config.input_mode, colours if hard else None)
         if cfg.augment:
             if cfg.colour_drop > 0 and rng.random() < cfg.colour_drop:
                 views, refs = drop_colour(views, refs, rng)

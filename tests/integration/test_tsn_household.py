@@ -15,7 +15,9 @@ from iosg_cli.data.catalog import (MAX_EXTENT, fit_scale, scanned_catalog, scann
                                    user_catalog)
 from iosg_cli.errors import IosgError
 from iosg_cli.evaluation.similarity_eval import rank_target, summarise_rankings, TrialRanking
-from iosg_cli.train.tsn import COLOUR_DROPS, LUMA, drop_colour
+from iosg_cli.data.dataset import ObjectCrops
+from iosg_cli.perception.crops import Crop
+from iosg_cli.train.tsn import COLOUR_DROPS, LUMA, colour_neighbour_pick, drop_colour, mean_colours
 
 
 def iosg(*args, cwd=None):
@@ -147,6 +149,33 @@ def test_drop_colour_changes_every_crop_alike_and_keeps_depth(kind):
         bright = flat[(flat.sum(1) > 0.3) & (flat.max(1).values < 0.999)]
         chromaticity = bright / bright.sum(1, keepdim=True)
         assert float((chromaticity - chromaticity[0]).abs().max()) < 1e-4
+
+
+def _plain_object(name, rgb):
+    mask = np.zeros((8, 8), bool)
+    mask[2:6, 2:6] = True
+    image = np.zeros((8, 8, 3), np.uint8)
+    image[mask] = rgb                                 # outside the mask: black, which must not count
+    crop = Crop(image, np.zeros((8, 8), np.float32), mask)
+    return ObjectCrops(name, "test", "train", [crop], [crop])
+
+
+def test_colour_neighbour_episodes_gather_objects_of_one_colour():
+    """Hard-negative episodes: an anchor and objects nearest it in mean colour, never far colours."""
+    reds = [_plain_object(f"red{k}", (200 + 5 * k, 30, 30)) for k in range(6)]
+    others = [_plain_object(f"o{k}", rgb) for k, rgb in enumerate([(30, 200, 30), (30, 30, 200), (220, 220, 220),
+                                                                   (20, 20, 20), (200, 200, 30), (30, 200, 200)])]
+    objects = reds + others
+    colours = mean_colours(objects)
+    assert np.allclose(colours[0], np.array([200, 30, 30]) / 255.0, atol=1e-6)
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        picked = colour_neighbour_pick(colours, 3, rng, pool=1)
+        assert len(set(picked.tolist())) == 3
+        if picked[0] < 6:                             # a red anchor: its neighbours are the other reds
+            assert all(p < 6 for p in picked)
+    picked = colour_neighbour_pick(colours, 50, rng)  # more than there are: every object once
+    assert sorted(picked.tolist()) == list(range(len(objects)))
 
 
 def test_rank_target_credits_ties_and_missing_segments():

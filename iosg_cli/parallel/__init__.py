@@ -1,0 +1,1 @@
+"""Parallel execution: one executor interface, local processes or Ray (``iosg[ray]``)."""

@@ -1,0 +1,236 @@
+"""One small executor for the parallel parts (eval trials, gen-data objects): local processes or Ray.
+
+``Executor.map(fn, jobs, files, progress)`` calls ``fn(job, view)`` for every job and returns the
+results in job order, whatever the back end and the worker count; ``progress(k, result)`` hears of
+each job as it ends (local: in job order; Ray: as they finish). ``view`` (a ``FileView``) says where the
+driver's files lie on the worker: the local back end reads them in place; the Ray back end sends
+``files`` once through the object store, so workers on other nodes need no shared disk. A job's
+result must depend on the job alone (its seed comes from the run seed and the job's identity), so
+both back ends give the same results.
+
+Interruption: an exception in the driver (Ctrl-C, SIGTERM turned into an exception) stops the
+workers (local processes are terminated, Ray tasks cancelled) before it reaches the caller.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+from iosg_cli.errors import IosgError
+from iosg_cli.parallel.shipping import FileView, Shipment
+
+BACKENDS = ("local", "ray")
+
+
+@dataclass(frozen=True)
+class ExecutorConfig:
+    backend: str = "local"            # local (processes on this machine) | ray
+    workers: int = 1                  # parallel jobs at a time
+    ray_address: str | None = None    # Ray only; None: start a local instance; 'auto': join a running cluster
+
+    def validate(self) -> "ExecutorConfig":
+        if self.backend not in BACKENDS:
+            raise IosgError(f"unknown back end {self.backend!r}", source="--backend",
+                            fix=f"use one of: {', '.join(BACKENDS)}")
+        if self.workers < 1:
+            raise IosgError(f"--workers must be at least 1, got {self.workers}", source="--workers", fix="use 1 or more")
+        if self.ray_address and self.backend != "ray":
+            raise IosgError("--ray-address needs the Ray back end", source="--ray-address", fix="add --backend ray")
+        if self.backend == "ray":
+            import_ray()
+        return self
+
+
+def _exit_when_orphaned(parent: int, interval: float = 0.25) -> None:
+    while True:
+        time.sleep(interval)
+        if os.getppid() != parent:
+            os._exit(1)
+
+
+def worker_init(parent: int, threads: int = 1) -> None:
+    """Local workers leave SIGINT to their parent (which stops them) and exit if the parent disappears.
+
+    Each worker's math libraries (torch, OpenMP) get ``threads`` threads, the cores shared out
+    between the workers: oversubscribed threads make a learned policy many times slower.
+    """
+    from iosg_cli.sim.client import mute_native_stdout
+
+    for name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[name] = str(threads)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_exit_when_orphaned, args=(parent,), daemon=True, name="orphan-watch").start()
+    mute_native_stdout()
+
+
+def stop_processes(pool: ProcessPoolExecutor, grace: float = 2.0) -> None:
+    """Terminate the pool's worker processes now (a running job is abandoned)."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    for proc in processes:
+        if proc.is_alive():
+            proc.terminate()
+    deadline = time.monotonic() + grace
+    for proc in processes:
+        proc.join(max(0.0, deadline - time.monotonic()))
+        if proc.is_alive():
+            proc.kill()
+            proc.join(1.0)
+
+
+class Executor:
+    """``map(fn, jobs, files, progress)``: ``fn(job, view)`` per job, results in job order, ``progress(k,
+    result)`` as job ``k`` ends; ``close`` (or leave the ``with`` block) when done."""
+
+    backend = ""
+    workers = 1
+
+    def map(self, fn: Callable, jobs: Sequence, files=(), progress: Callable | None = None) -> list:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
+def _local_call(fn, job):
+    return fn(job, FileView())
+
+
+class LocalExecutor(Executor):
+    """Jobs in this process (1 worker) or in spawned processes on this machine."""
+
+    backend = "local"
+
+    def __init__(self, workers: int = 1):
+        self.workers = workers
+
+    def map(self, fn: Callable, jobs: Sequence, files=(), progress: Callable | None = None) -> list:
+        results = []
+        if self.workers <= 1:
+            for k, job in enumerate(jobs):
+                results.append(_local_call(fn, job))
+                if progress:
+                    progress(k, results[-1])
+            return results
+        import multiprocessing as mp
+
+        threads = max(1, (os.cpu_count() or 1) // self.workers)
+        pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn"),
+                                   initializer=worker_init, initargs=(os.getpid(), threads))
+        try:
+            futures = [pool.submit(_local_call, fn, job) for job in jobs]   # not map: it cancels futures the
+            for k, future in enumerate(futures):                            # pool then fails to mark broken
+                results.append(future.result())
+                if progress:
+                    progress(k, results[-1])
+        except BaseException:
+            stop_processes(pool)
+            raise
+        finally:
+            pool.shutdown(wait=True)
+        return results
+
+
+def _ray_call(fn, job, shipment: Shipment):
+    from iosg_cli.sim.client import mute_native_stdout
+
+    mute_native_stdout()
+    return fn(job, FileView(shipment))
+
+
+def import_ray():
+    try:
+        import ray
+    except ImportError:
+        raise IosgError("the Ray back end needs Ray, which is not installed", source="--backend ray",
+                        fix="pip install 'iosg[ray]' (on every node of the cluster)") from None
+    return ray
+
+
+class RayExecutor(Executor):
+    """Jobs as Ray tasks (one CPU each), at most ``workers`` at a time; files through the object store.
+
+    ``address`` None starts a local Ray instance with ``workers`` CPUs (shut down on ``close``);
+    'auto' or 'HOST:PORT' joins a running cluster (left running).
+    """
+
+    backend = "ray"
+
+    def __init__(self, workers: int = 1, address: str | None = None):
+        ray = import_ray()
+        self.workers = workers
+        self.started = False
+        if not ray.is_initialized():
+            quiet = {"logging_level": "ERROR", "log_to_driver": False}
+            try:
+                if address in (None, "", "local"):
+                    ray.init(num_cpus=workers, include_dashboard=False, **quiet)
+                else:
+                    ray.init(address=address, **quiet)
+            except (ConnectionError, RuntimeError, ValueError) as exc:
+                raise IosgError(f"cannot reach the Ray cluster ({exc})".splitlines()[0], source=f"--ray-address {address}",
+                                fix="start it with 'ray start --head' (and 'ray start --address HEAD:6379' on the "
+                                    "other nodes), or leave --ray-address out for a local instance") from None
+            self.started = True
+
+    def map(self, fn: Callable, jobs: Sequence, files=(), progress: Callable | None = None) -> list:
+        import ray
+
+        shipment = ray.put(Shipment.pack(files))
+        task = ray.remote(num_cpus=1, max_retries=3)(_ray_call)   # retried only when a worker process dies
+        results: list = [None] * len(jobs)
+        pending: dict = {}
+        queued = 0
+        try:
+            while queued < len(jobs) or pending:
+                while queued < len(jobs) and len(pending) < self.workers:
+                    pending[task.remote(fn, jobs[queued], shipment)] = queued
+                    queued += 1
+                done, _ = ray.wait(list(pending), num_returns=1)
+                for ref in done:
+                    k = pending.pop(ref)
+                    results[k] = _get(ray, ref)
+                    if progress:
+                        progress(k, results[k])
+        except BaseException:
+            for ref in pending:
+                ray.cancel(ref, force=True)
+            raise
+        return results
+
+    def close(self) -> None:
+        if self.started:
+            import ray
+
+            ray.shutdown()
+            self.started = False
+
+
+def _get(ray, ref):
+    try:
+        return ray.get(ref)
+    except ray.exceptions.RayTaskError as exc:
+        cause = getattr(exc, "cause", None)
+        if isinstance(cause, Exception):
+            raise cause from None
+        raise
+
+
+def make_executor(cfg: ExecutorConfig) -> "Executor":
+    """The executor for ``cfg``; use it as a context manager (or call ``close``)."""
+    cfg.validate()
+    if cfg.backend == "ray":
+        return RayExecutor(cfg.workers, cfg.ray_address)
+    return LocalExecutor(cfg.workers)

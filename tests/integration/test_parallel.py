@@ -1,0 +1,223 @@
+"""The executor: local processes and Ray give the same results; files reach Ray workers through the
+object store; bad back ends are refused; Ctrl-C cancels remote tasks."""
+
+import json
+import subprocess
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from iosg_cli.errors import IosgError
+from iosg_cli.parallel.executor import ExecutorConfig, LocalExecutor, RayExecutor, make_executor
+from iosg_cli.parallel.shipping import FileView, Shipment, installed_roots, unpack
+
+REPO = Path(__file__).resolve().parents[2]
+
+BOX_URDF = """<?xml version="1.0"?>
+<robot name="{name}"><link name="base_link">
+  <inertial><mass value="0.1"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>
+  <visual><geometry><box size="{x} {y} {z}"/></geometry><material name="m"><color rgba="{rgba}"/></material></visual>
+  <collision><geometry><box size="{x} {y} {z}"/></geometry></collision>
+</link></robot>
+"""
+
+
+def iosg(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "iosg_cli", *args], capture_output=True, text=True, cwd=cwd)
+
+
+def _box_folder(root: Path, sizes, rgba=("0.9 0.2 0.1 1", "0.1 0.3 0.9 1", "0.2 0.8 0.2 1")) -> Path:
+    for k, (x, y, z) in enumerate(sizes):
+        sub = root / f"{k:03d}_box"
+        sub.mkdir(parents=True)
+        (sub / "model.urdf").write_text(BOX_URDF.format(name=sub.name, x=x, y=y, z=z, rgba=rgba[k % len(rgba)]))
+    return root
+
+
+# ---------------------------------------------------------------------------------------------- shipping
+
+def test_shipment_carries_files_under_their_relative_layout_and_rebases_installed_ones(tmp_path, monkeypatch):
+    monkeypatch.setenv("IOSG_SHIPMENT_CACHE", str(tmp_path / "cache"))
+    scenes = tmp_path / "project" / "scenes"
+    objects = tmp_path / "project" / "objects" / "box"
+    scenes.mkdir(parents=True)
+    objects.mkdir(parents=True)
+    (scenes / "a.yaml").write_text("urdf: ../objects/box/model.urdf\n")
+    (objects / "model.urdf").write_text("<robot/>")
+    (objects / "mesh.obj").write_bytes(b"v 0 0 0\n")
+    pybullet_plane = installed_roots()["pybullet_data"] / "plane.urdf"
+    shipment = Shipment.pack([scenes / "a.yaml", objects, pybullet_plane])
+    assert shipment.files == 3                                   # pybullet_data is every node's own
+    assert Shipment.pack([objects, scenes / "a.yaml"]).digest == shipment.digest   # order does not matter
+    view = FileView(shipment)
+    local = Path(view.path(scenes / "a.yaml"))
+    assert local != scenes / "a.yaml" and local.read_text() == "urdf: ../objects/box/model.urdf\n"
+    assert (local.parent / "../objects/box/mesh.obj").resolve().read_bytes() == b"v 0 0 0\n"   # relative refs hold
+    assert view.path(pybullet_plane) == str(pybullet_plane)      # rebased onto this node's installation
+    assert view.path("zoo:tsn-default") == "zoo:tsn-default" and view.path(None) is None
+    assert unpack(shipment) == local.parents[1]                  # unpacked once per archive
+    assert FileView().path(scenes / "a.yaml") == str(scenes / "a.yaml")   # the local back end reads in place
+
+
+def test_shipment_of_a_missing_file_names_it(tmp_path):
+    with pytest.raises(IosgError) as err:
+        Shipment.pack([tmp_path / "gone.urdf"])
+    assert "gone.urdf" in str(err.value)
+
+
+def test_executor_config_refuses_bad_choices():
+    with pytest.raises(IosgError, match="unknown back end 'dask'"):
+        ExecutorConfig("dask").validate()
+    with pytest.raises(IosgError, match="--ray-address needs the Ray back end"):
+        ExecutorConfig("local", 2, "auto").validate()
+
+
+def test_eval_with_an_unknown_backend_fails_clearly_and_writes_nothing(tmp_path):
+    out = tmp_path / "r.json"
+    r = iosg("eval", "coordination-01", "--backend", "dask", "--trials", "1", "--out", str(out))
+    assert r.returncode != 0 and "unknown back end 'dask'" in r.stdout + r.stderr and "local, ray" in r.stdout + r.stderr
+    assert not out.exists()
+    r = iosg("gen-data", "--out", str(tmp_path / "d"), "--backend", "local", "--ray-address", "auto", "--limit", "1")
+    assert r.returncode != 0 and "--backend ray" in r.stdout + r.stderr
+    assert not (tmp_path / "d").exists()
+
+
+def _square(job, view):
+    return job * job
+
+
+def test_local_executor_keeps_job_order_and_reports_each_job():
+    seen = []
+    with LocalExecutor(2) as pool:
+        assert pool.map(_square, list(range(6)), progress=lambda k, r: seen.append((k, r))) == [k * k for k in range(6)]
+    assert seen == [(k, k * k) for k in range(6)]
+
+
+# ---------------------------------------------------------------------------------------------- Ray
+
+ray = pytest.importorskip("ray")
+
+
+@pytest.fixture(scope="module")
+def ray_instance():
+    """A local Ray instance with 2 CPUs and no dashboard, shared by this module's tests."""
+    ray.init(num_cpus=2, include_dashboard=False, logging_level="ERROR", log_to_driver=False)
+    yield
+    ray.shutdown()
+
+
+def _custom_scene(tmp_path: Path) -> Path:
+    """A scene outside the repository whose target is a URDF beside it: it has to travel to the workers."""
+    _box_folder(tmp_path / "objects", [(0.04, 0.04, 0.04)])
+    scene = tmp_path / "scenes" / "box-scene.yaml"
+    scene.parent.mkdir(parents=True)
+    scene.write_text("""version: 1
+name: custom-box
+task: coordination
+objects:
+- name: target
+  urdf: ../objects/000_box/model.urdf
+  position: [0.5, 0.0, 0.02]
+  target: true
+- name: block
+  shape: cube
+  size: [0.04, 0.04, 0.04]
+  color: blue
+  position: [0.5, 0.06, 0.02]
+""")
+    return scene
+
+
+def _comparable(results) -> list[dict]:
+    rows = []
+    for r in results:
+        row = asdict(r)
+        row.pop("seconds")
+        for step in row["steps"]:
+            step.pop("seconds", None)
+        rows.append(row)
+    return rows
+
+
+def test_ray_eval_matches_the_local_run_trial_for_trial(ray_instance, tmp_path):
+    from iosg_cli.evaluation.runner import EvalConfig, run_evaluation
+    from iosg_cli.scene.shipped import resolve_shipped
+
+    files = [resolve_shipped("coordination")[0], _custom_scene(tmp_path)]
+    local = run_evaluation(files, EvalConfig(trials=2, seed=3, workers=1))
+    seen = []
+    remote = run_evaluation(files, EvalConfig(trials=2, seed=3, workers=2, backend="ray"), progress=seen.append)
+    assert len(seen) == 4
+    assert _comparable(remote) == _comparable(local)
+    assert [r.file for r in remote] == [str(f) for f in files for _ in range(2)]    # the driver's names
+    assert any(r.success for r in local if r.scene == "custom-box")             # the shipped URDF was loaded
+
+
+def test_ray_gen_data_writes_the_same_files_as_local(ray_instance, tmp_path):
+    from iosg_cli.data.catalog import builtin_catalog, user_catalog
+    from iosg_cli.data.gendata import GenDataConfig, generate
+
+    folder = _box_folder(tmp_path / "boxes", [(0.04, 0.05, 0.03), (0.06, 0.03, 0.03), (0.05, 0.05, 0.05)])
+    catalog = builtin_catalog(2, 0, 0)[:2] + user_catalog(folder, "mine")
+    cfg = GenDataConfig(views_per_object=2, refs_per_object=1, distractors=1)
+    local = generate(tmp_path / "local", catalog, cfg, workers=1)
+    seen = []
+    remote = generate(tmp_path / "ray", catalog, cfg, progress=seen.append,
+                      executor=ExecutorConfig("ray", 2))
+    assert len(seen) == len(catalog)
+    assert local["objects"] == remote["objects"]
+    for entry in local["objects"]:
+        assert entry["views"] == 2, entry
+        a, b = (np.load(tmp_path / run / entry["file"]) for run in ("local", "ray"))
+        for key in a.files:
+            assert np.array_equal(a[key], b[key]), (entry["id"], key)
+    # a rerun finds every file up to date and renders nothing
+    again = []
+    generate(tmp_path / "ray", catalog, cfg, progress=again.append, executor=ExecutorConfig("ray", 2))
+    assert json.loads((tmp_path / "ray" / "index.json").read_text())["objects"] == remote["objects"]
+
+
+def _slow(job, view):
+    k, folder = job
+    time.sleep(0.5 if k == 0 else 3.0)
+    (Path(folder) / f"{k}.done").write_text("done")
+    return k
+
+
+def _refuse(job, view):
+    raise IosgError(f"job {job} refused", source="a worker", fix="nothing")
+
+
+@pytest.fixture
+def by_value():
+    """This module's job functions travel to Ray workers by value (tests/ is not importable there)."""
+    from ray import cloudpickle
+
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    yield
+    cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+
+
+def test_an_interrupted_ray_map_cancels_the_remote_tasks(ray_instance, by_value, tmp_path):
+    def stop(k, result):
+        raise KeyboardInterrupt
+
+    executor = RayExecutor(2)
+    assert not executor.started                                   # joined the running instance: left running
+    with pytest.raises(KeyboardInterrupt):
+        executor.map(_slow, [(k, str(tmp_path)) for k in range(3)], progress=stop)
+    time.sleep(4.0)
+    assert sorted(p.name for p in tmp_path.glob("*.done")) == ["0.done"]   # the others never finished
+    executor.close()
+    assert ray.is_initialized()
+
+
+def test_a_failing_remote_job_raises_its_own_error(ray_instance, by_value):
+    with make_executor(ExecutorConfig("ray", 2)) as pool:
+        assert pool.backend == "ray"
+        with pytest.raises(IosgError, match="job 1 refused"):
+            pool.map(_refuse, [1, 2])
