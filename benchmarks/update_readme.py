@@ -177,10 +177,38 @@ def table() -> str:
     return "\n".join(rows)
 
 
+SCALE_START, SCALE_END = "<!-- scale:start -->", "<!-- scale:end -->"
+
+
+def scale_table() -> str:
+    """Local processes vs Ray, 1 vs 2 workers (benchmarks/bench_scale.py)."""
+    scale = _load("scale.json")
+    if not scale:
+        return "(not measured yet: python benchmarks/bench_scale.py)"
+    m = f"{scale['machine']['cpus']} CPU cores"
+    where = f"Ray cluster at `{scale['ray_address']}`" if scale.get("ray_address") else "Ray started here"
+    rows = [f"Measured on {m}, Ray {scale['ray_version']} ({where}); each set-up ran the same jobs and gave "
+            "the same results as the first (`same`).", "",
+            "| job | back end | workers | throughput | Ray start-up | same |", "| --- | --- | --- | --- | --- | --- |"]
+    c = scale["config"]
+    for e in scale["eval"]:
+        start = f"{e['ray_start_seconds']:.1f} s" if e.get("ray_start_seconds") is not None else "-"
+        rows.append(f"| `iosg eval coordination` heuristic, {e['trials']} trials ({c['trials_per_scene']} per scene) "
+                    f"| {e['backend']} | {e['workers']} | {e['trials_per_minute']:.1f} trials / min | {start} "
+                    f"| {'yes' if e['same_results'] else 'NO'} |")
+    for g in scale["gen_data"]:
+        rows.append(f"| `iosg gen-data`, {g['objects']} objects ({c['views']} views + {c['refs']} references each) "
+                    f"| {g['backend']} | {g['workers']} | {g['objects_per_minute']:.1f} objects / min | - "
+                    f"| {'yes' if g['same_files'] else 'NO'} |")
+    return "\n".join(rows)
+
+
 def main() -> None:
     readme = ROOT / "README.md"
     text = readme.read_text()
     new = re.sub(re.escape(START) + ".*?" + re.escape(END), START + "\n" + table() + "\n" + END, text, flags=re.S)
+    new = re.sub(re.escape(SCALE_START) + ".*?" + re.escape(SCALE_END),
+                 SCALE_START + "\n" + scale_table() + "\n" + SCALE_END, new, flags=re.S)
     readme.write_text(new)
     print(table())
 

@@ -8,7 +8,7 @@ models:
     description: Target Similarity Network (ResNet-18 layout, width 16, crop-rgbd input, BCE + triplet), trained on CPU
     files:
       - {path: config.json, sha256: 0098a13dc8c490fb605763733013d6a49a2b2a5373fbe6cf09a45872a00c4cd8}
-      - {path: model.safetensors, sha256: 30773679397962a0d9adafded037ec2c64ace0866f2b2a7959550a9a05797edc}
+      - {path: model.safetensors, sha256: 97a7048736371a415f9323a55fa6cbc1411aa85c51dc1e759c41a9ba3368f9e9}
     shipped: tsn-default
     license: MIT
     command: iosg gen-data --out DATA --workers 2 --seed 0 && iosg train-tsn --data DATA --run RUN --steps 4000 --seed 0

@@ -25,6 +25,15 @@ def train_dqn_command(
                                                               "demonstrations (a documented option, reported apart "
                                                               "from runs from scratch)."),
     warm_start_iterations: int = typer.Option(300, "--warm-start-iterations", min=1),
+    actors: int = typer.Option(0, "--actors", min=0, help="Ape-X-style experience collection: this many actors "
+                                                          "play episodes with the learner's weights (each its own "
+                                                          "epsilon), the learner trains on what they send. 0: the "
+                                                          "serial loop. A run resumes with the same --actors."),
+    actor_alpha: float = typer.Option(1.0, "--actor-alpha", min=0.0, help="Actor a explores with epsilon ** (1 + "
+                                                                          "alpha * a / (N - 1))."),
+    backend: str = typer.Option("local", "--backend", help="Where the actors run: local processes or ray."),
+    ray_address: str = typer.Option(None, "--ray-address", help="Ray cluster to join ('auto', HOST:PORT); default: "
+                                                                "start a local Ray instance."),
 ):
     """Train the DQN and the coordinators in the simulator (prioritised replay, target network, resumable)."""
     from dataclasses import replace
@@ -35,6 +44,12 @@ def train_dqn_command(
     from iosg_cli.fileio import check_output_dir
     from iosg_cli.train.dqn_config import check_config, load_config, with_oracle_warm_start
 
+    from iosg_cli.parallel.executor import ExecutorConfig
+
+    executor = ExecutorConfig(backend, max(actors, 1), ray_address).validate()
+    if actors == 0 and (backend != "local" or ray_address):
+        raise IosgError("--backend and --ray-address choose where actors run", source="--backend",
+                        fix="add --actors N")
     check_output_dir(run, "--run")               # a file there, or above it: said before any training
     check_device(device)
     if warm_start not in (None, "oracle"):
@@ -55,7 +70,8 @@ def train_dqn_command(
             bar.update(task, completed=rec.iteration,
                        description=f"{escape(rec.stage)} (target grasped {100 * rate:.0f} % of last {WINDOW} grasps)")
 
-        summary = train_dqn(run, cfg, seed, device, max_iterations=iterations, progress=show)
+        summary = train_dqn(run, cfg, seed, device, max_iterations=iterations, progress=show, actors=actors,
+                            executor=executor, alpha=actor_alpha)
     table = Table(title=escape(f"train-dqn {run}"))
     for col in ("iterations", "episodes", "stage", "grasps", f"target grasped (last {WINDOW})",
                 f"coordinator accuracy (last {WINDOW})", "median s / iteration"):

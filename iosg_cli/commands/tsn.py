@@ -26,7 +26,7 @@ def train_tsn_command(
     colour_drop: float = typer.Option(0.3, "--colour-drop", min=0.0, max=1.0,
                                       help="Share of episodes whose crops all lose their colour (greyscale, one "
                                            "hue rotation or one uniform colour), so shape has to decide."),
-    colour_neighbours: float = typer.Option(0.3, "--colour-neighbours", min=0.0, max=1.0,
+    colour_neighbours: float = typer.Option(0.6, "--colour-neighbours", min=0.0, max=1.0,
                                             help="Share of episodes made of one object and the objects nearest "
                                                  "it in mean colour (hard negatives: same colour, other shape)."),
     leave_out: List[str] = typer.Option([], "--leave-out", help="Object source kept out of training and validation "

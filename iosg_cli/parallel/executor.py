@@ -26,6 +26,7 @@ from iosg_cli.errors import IosgError
 from iosg_cli.parallel.shipping import FileView, Shipment
 
 BACKENDS = ("local", "ray")
+LOCAL_RAY_SYSTEM = {"worker_niceness": 0}     # a Ray instance started here: workers at normal priority
 
 
 @dataclass(frozen=True)
@@ -109,38 +110,70 @@ def _local_call(fn, job):
 
 
 class LocalExecutor(Executor):
-    """Jobs in this process (1 worker) or in spawned processes on this machine."""
+    """Jobs in this process (1 worker) or in spawned processes on this machine.
+
+    A worker process that dies (killed, out of memory) takes its pool down: the pool is started again
+    and the unfinished jobs run again (their results depend on the job alone), at most ``restarts`` times.
+    """
 
     backend = "local"
 
-    def __init__(self, workers: int = 1):
+    def __init__(self, workers: int = 1, restarts: int = 3):
         self.workers = workers
+        self.restarts = restarts
+        self._processes: ProcessPoolExecutor | None = None    # kept from one map to the next until close
 
     def map(self, fn: Callable, jobs: Sequence, files=(), progress: Callable | None = None) -> list:
-        results = []
         if self.workers <= 1:
+            results = []
             for k, job in enumerate(jobs):
                 results.append(_local_call(fn, job))
                 if progress:
                     progress(k, results[-1])
             return results
+        from concurrent.futures.process import BrokenProcessPool
+
+        results: dict[int, object] = {}
+        deaths = 0
+        while len(results) < len(jobs):
+            pool = self._pool()
+            futures = {k: pool.submit(_local_call, fn, jobs[k]) for k in range(len(jobs)) if k not in results}
+            try:
+                for k, future in futures.items():   # in job order; not map: it cancels futures the pool then
+                    results[k] = future.result()     # fails to mark broken
+                    if progress:
+                        progress(k, results[k])
+            except BrokenProcessPool:
+                self._drop()
+                deaths += 1
+                if deaths > self.restarts:
+                    raise IosgError(f"worker processes died {deaths} times", source="--workers",
+                                    fix="check memory (each worker runs a simulator), or use fewer workers") from None
+            except BaseException:
+                self._drop()
+                raise
+        return [results[k] for k in range(len(jobs))]
+
+    def _pool(self) -> ProcessPoolExecutor:
         import multiprocessing as mp
 
-        threads = max(1, (os.cpu_count() or 1) // self.workers)
-        pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn"),
-                                   initializer=worker_init, initargs=(os.getpid(), threads))
-        try:
-            futures = [pool.submit(_local_call, fn, job) for job in jobs]   # not map: it cancels futures the
-            for k, future in enumerate(futures):                            # pool then fails to mark broken
-                results.append(future.result())
-                if progress:
-                    progress(k, results[-1])
-        except BaseException:
-            stop_processes(pool)
-            raise
-        finally:
-            pool.shutdown(wait=True)
-        return results
+        if self._processes is None:
+            threads = max(1, (os.cpu_count() or 1) // self.workers)
+            self._processes = ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn"),
+                                                  initializer=worker_init, initargs=(os.getpid(), threads))
+        return self._processes
+
+    def _drop(self) -> None:
+        """Stop the worker processes now (a running job is abandoned)."""
+        if self._processes is not None:
+            stop_processes(self._processes)
+            self._processes.shutdown(wait=True)
+            self._processes = None
+
+    def close(self) -> None:
+        if self._processes is not None:
+            self._processes.shutdown(wait=True)
+            self._processes = None
 
 
 def _ray_call(fn, job, shipment: Shipment):
@@ -176,7 +209,9 @@ class RayExecutor(Executor):
             quiet = {"logging_level": "ERROR", "log_to_driver": False}
             try:
                 if address in (None, "", "local"):
-                    ray.init(num_cpus=workers, include_dashboard=False, **quiet)
+                    # Ray runs its workers at nice 15 by default; on one machine shared with other work that
+                    # starves them, and local processes run at normal priority: so do these
+                    ray.init(num_cpus=workers, include_dashboard=False, _system_config=LOCAL_RAY_SYSTEM, **quiet)
                 else:
                     ray.init(address=address, **quiet)
             except (ConnectionError, RuntimeError, ValueError) as exc:

@@ -23,7 +23,7 @@ import io
 import json
 import time
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
@@ -58,6 +58,22 @@ class IterationRecord:
 
     def row(self) -> dict:
         return {k: getattr(self, k) for k in LOG_FIELDS}
+
+
+@dataclass
+class StepData:
+    """What one motion gives the learner (made where the motion ran: here, or in an actor)."""
+
+    primitive: str
+    reward: float
+    p_c: float
+    transitions: list = field(default_factory=list)     # (transition, initial priority or None: the max)
+    oracle_grasps: list = field(default_factory=list)   # (features, m_t, label) of the oracle's simulated tries
+    grasped_target: int = -1                            # 1 / 0 for a grasp, -1 for a push
+    grasp: tuple | None = None                          # (features, m_t, label) of the executed grasp
+    coord_hit: int | None = None                        # whether f_a's call (p_c >= tau) was right
+    seconds: float | None = None                        # an actor's time for the motion (None: measured here)
+    epsilon: float | None = None                        # an actor's epsilon (None: the schedule's)
 
 
 def _rng_state(rng: np.random.Generator) -> dict:
@@ -162,6 +178,11 @@ class DQNTrainer:
         self.coord_optimizers: dict = {}
         self.coord_samples = {"features": [], "crops": [], "labels": []}
         self.iteration = 0
+        self.updates = 0                            # TD updates done (learner updates per second)
+        self.epsilon_exponent = 1.0                 # an actor's: epsilon ** exponent (Ape-X's spread)
+        self.actors = 0                             # 0: the serial loop; N: N actors and this learner
+        self.saved_actors = None                    # the checkpoint's, once restored
+        self.learner_seconds = 0.0                  # time the learner spent learning (actors' rounds apart)
         self.episode = 0
         self.stage_index = 0
         self.stage_start = 0
@@ -183,7 +204,8 @@ class DQNTrainer:
     def epsilon(self) -> float:
         s = self.stage
         frac = min(1.0, (self.iteration - self.stage_start) / max(s.iterations, 1))
-        return s.epsilon_start + (s.epsilon_end - s.epsilon_start) * frac
+        value = s.epsilon_start + (s.epsilon_end - s.epsilon_start) * frac
+        return value if self.epsilon_exponent == 1.0 else value ** self.epsilon_exponent
 
     @property
     def done(self) -> bool:
@@ -233,8 +255,14 @@ class DQNTrainer:
 
     # ------------------------------------------------------------ one transition
     def on_step(self, tr) -> None:
+        """One motion of the serial loop: what it taught (``collect_step``), then learning from it (``learn_step``)."""
+        self.learn_step(self.collect_step(tr))
+
+    def collect_step(self, tr, initial_priorities: bool = False) -> StepData:
+        """Everything the learner needs from one motion: transitions (and their priorities, for actors),
+        coordinator samples and the log fields. Reads the models; changes nothing but the future cache."""
+        from iosg_cli.policy.coordinator import grasp_sample
         from iosg_cli.tasks.rewards import label_reward
-        from iosg_cli.train.dqn_update import sync_target, td_step
 
         policy: TrainingPolicy = self._policy
         d = policy.last
@@ -245,10 +273,32 @@ class DQNTrainer:
                               obs.heightmaps.depth, nxt.heightmaps.depth, obs.workspace,
                               self._push_length)
         done = bool(tr.result.grasped_target or (tr.truth_after is not None and tr.truth_after.target_id is None))
+        data = StepData(primitive=action.primitive.value, reward=float(reward),
+                        p_c=float(d.p_c) if d is not None and d.p_c is not None else float("nan"))
         if tr.result.valid:                      # a motion the simulator got wrong teaches nothing
-            self.replay.add(self._transition(obs, action, reward, nxt, done))
+            tr_dict = self._transition(obs, action, reward, nxt, done)
+            data.transitions.append((tr_dict, self._priority(tr_dict, d) if initial_priorities else None))
         if stage.kind == "oracle" and tr.result.valid and policy.oracle is not None:
-            self._add_oracle_tries(policy.oracle.grasp_tries, action, obs, d, tr.truth_before)
+            self._add_oracle_tries(policy.oracle.grasp_tries, action, obs, d, tr.truth_before, data,
+                                   initial_priorities)
+        if action.primitive == Primitive.GRASP:
+            data.grasped_target = int(tr.result.grasped_target)
+            if d is not None and tr.result.valid:    # features and m_t of the grasp executed, with its label
+                data.grasp = (*grasp_sample(d, action.r, action.i, action.j), data.grasped_target)
+                if d.p_c is not None and (action.r, action.i, action.j) == d.grasp:
+                    data.coord_hit = int((d.p_c >= self.config.coordinator.tau) == bool(data.grasped_target))
+        return data
+
+    def learn_step(self, data: StepData) -> None:
+        """The learner's half of one motion: replay, TD updates, target sync, coordinator data and updates, log."""
+        from iosg_cli.train.dqn_update import sync_target, td_step
+
+        stage = self.stage
+        for transition, priority in data.transitions:
+            self.replay.add(transition, priority)
+        for features, crop, label in data.oracle_grasps:
+            # recorded under the iteration this motion completes, like the executed grasp
+            self._record_grasp(features, crop, label, self.iteration + 1)
         losses = []
         for _ in range(stage.updates if stage.learn_dqn else 0):
             if len(self.replay) < self.config.batch_size:
@@ -262,32 +312,48 @@ class DQNTrainer:
                                 fix="lower lr in the training config, or resume from an earlier checkpoint")
             self.replay.update_priorities(idx, out["td_errors"])
         loss = float(np.mean(losses)) if losses else float("nan")
+        self.updates += len(losses)
         self.iteration += 1
         if self.iteration % self.config.target_sync == 0:
             sync_target(self.model, self.target)
-        grasped_target = -1
-        if action.primitive == Primitive.GRASP:
-            from iosg_cli.policy.coordinator import grasp_sample
-
-            grasped_target = int(tr.result.grasped_target)
-            self.grasp_window.append(grasped_target)
-            if d is not None and tr.result.valid:    # features and m_t of the grasp executed, with its label
-                self._record_grasp(*grasp_sample(d, action.r, action.i, action.j), grasped_target)
-                if d.p_c is not None and (action.r, action.i, action.j) == d.grasp:
-                    self.coord_window.append(int((d.p_c >= self.config.coordinator.tau) == bool(grasped_target)))
+        if data.grasped_target != -1:
+            self.grasp_window.append(data.grasped_target)
+        if data.grasp is not None:
+            self._record_grasp(*data.grasp)
+        if data.coord_hit is not None:
+            self.coord_window.append(data.coord_hit)
         coord_loss = float("nan")
         if stage.train_coordinator and self.iteration % self.config.coordinator.update_every == 0:
             coord_loss = self._update_coordinators()
-        rec = IterationRecord(self.iteration, stage.name, self.episode, action.primitive.value, float(reward),
-                              grasped_target, loss, round(self.epsilon(), 4),
-                              float(d.p_c) if d is not None and d.p_c is not None else float("nan"), coord_loss,
-                              round(time.perf_counter() - self._iteration_started, 4))
+        seconds = data.seconds if data.seconds is not None else time.perf_counter() - self._iteration_started
+        rec = IterationRecord(self.iteration, stage.name, self.episode, data.primitive, data.reward,
+                              data.grasped_target, loss, round(data.epsilon if data.epsilon is not None
+                                                               else self.epsilon(), 4),
+                              data.p_c, coord_loss, round(seconds, 4))
         self._log.writerow(rec.row())
         self._iteration_started = time.perf_counter()
         if self.progress:
             self.progress(rec, self)
 
-    def _add_oracle_tries(self, tries, executed: Action, obs, d, truth) -> None:
+    def _priority(self, transition: dict, d) -> float:
+        """An actor's initial priority for a transition (Ape-X): |y - Q(s, a)| under its copy of the models."""
+        from iosg_cli.train.dqn_update import future_value
+
+        grasp, r, i, j = (int(v) for v in transition["action"])
+        if d is None:
+            return None
+        q = float((d.q_grasp if grasp else d.q_push)[r, i, j])
+        if transition["done"]:
+            future = 0.0
+        elif "future" in transition:
+            future = float(transition["future"])
+        else:
+            future = future_value(self.target, transition["next_state"],
+                                  self.model if self.update_cfg.double_dqn else None)
+        return abs(transition["reward"] + self.config.gamma * future - q)
+
+    def _add_oracle_tries(self, tries, executed: Action, obs, d, truth, data: StepData,
+                          initial_priorities: bool = False) -> None:
         """The grasps the oracle simulated on this state, as labelled grasp transitions and coordinator samples.
 
         The simulator undid each try, so its next state is taken as the state itself (a failed grasp leaves
@@ -301,10 +367,10 @@ class DQNTrainer:
             if action == executed:
                 continue                         # the executed motion is recorded with its real outcome
             reward = grasp_reward(held, bool(mask[action.i, action.j]))
-            self.replay.add(self._transition(obs, action, reward, obs, held))
+            transition = self._transition(obs, action, reward, obs, held)
+            data.transitions.append((transition, self._priority(transition, d) if initial_priorities else None))
             if d is not None:
-                # recorded under the iteration this motion completes, like the executed grasp
-                self._record_grasp(*grasp_sample(d, action.r, action.i, action.j), int(held), self.iteration + 1)
+                data.oracle_grasps.append((*grasp_sample(d, action.r, action.i, action.j), int(held)))
 
     def _record_grasp(self, features: np.ndarray, crop: np.ndarray, label: int, iteration: int | None = None) -> None:
         """A coordinator sample (five features, m_t, target grasped): kept for f_a and written to RUN/coordinator."""
@@ -342,8 +408,16 @@ class DQNTrainer:
         return value
 
     # ------------------------------------------------------------ the loop
-    def run(self, max_iterations: int | None = None) -> dict:
-        """Train until the schedule ends (or ``max_iterations`` more, at an episode end); checkpoint and return."""
+    def run(self, max_iterations: int | None = None, executor=None, actors: int = 0, alpha: float = 1.0) -> dict:
+        """Train until the schedule ends (or ``max_iterations`` more, at an episode end); checkpoint and return.
+
+        ``actors`` > 0: experience comes from that many actors run by ``executor`` (``actor_learner``).
+        """
+        if actors > 0:
+            return self._run_actors(executor, actors, alpha, max_iterations)
+        if self.saved_actors:
+            raise IosgError(f"this run was trained with --actors {self.saved_actors}", source=str(self.run_dir),
+                            field="actors", fix=f"resume with --actors {self.saved_actors}")
         from iosg_cli.perception.pipeline import make_perceiver
         from iosg_cli.rollout import rollout
         from iosg_cli.scene.loader import load_scene
@@ -396,6 +470,25 @@ class DQNTrainer:
             self.save_checkpoint()
         return self.summary()
 
+    def _run_actors(self, executor, actors: int, alpha: float, max_iterations: int | None) -> dict:
+        from iosg_cli.train.actor_learner import run_with_actors
+        from iosg_cli.train.coordinator_data import CoordinatorRecorder
+
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        if self.recorder is None:
+            self.recorder = CoordinatorRecorder(self.run_dir)
+        log_path = self.run_dir / "log.csv"
+        new_log = not log_path.exists()
+        with open(log_path, "a", newline="") as handle:
+            self._log_handle = handle
+            self._log = csv.DictWriter(handle, fieldnames=LOG_FIELDS)
+            if new_log:
+                self._log.writeheader()
+            run_with_actors(self, executor, actors, alpha, max_iterations)
+        if self.iteration != self.last_checkpoint:
+            self.save_checkpoint()
+        return self.summary()
+
     # ------------------------------------------------------------ checkpoints
     def save_checkpoint(self) -> Path:
         from iosg_cli.models.coordinator import save_coordinator
@@ -419,7 +512,8 @@ class DQNTrainer:
         state = {"iteration": self.iteration, "episode": self.episode, "stage_index": self.stage_index,
                  "stage_start": self.stage_start, "seed": self.seed, "rng": _rng_state(self.rng),
                  "grasp_window": list(self.grasp_window), "coord_window": list(self.coord_window),
-                 "coordinators": sorted(self.coordinators), "normalised": self.normalised,
+                 "coordinators": sorted(self.coordinators), "normalised": self.normalised, "updates": self.updates,
+                 "actors": self.actors,
                  "wall_seconds": self.wall_seconds()}
         folder = save_run_checkpoint(self.run_dir, self.iteration, save, self.optimizer, state,
                                      keep=self.config.keep_checkpoints)
@@ -456,6 +550,8 @@ class DQNTrainer:
         self.grasp_window = deque(state["grasp_window"], maxlen=WINDOW)
         self.coord_window = deque(state["coord_window"], maxlen=WINDOW)
         self.normalised = bool(state.get("normalised", False))
+        self.updates = int(state.get("updates", 0))
+        self.saved_actors = int(state.get("actors", 0))
         self.wall_before, self._wall_start = float(state.get("wall_seconds", 0.0)), time.perf_counter()
         self.last_checkpoint = self.iteration
         self.recorder = CoordinatorRecorder(self.run_dir, resume_iteration=self.iteration)
@@ -485,6 +581,7 @@ class DQNTrainer:
                                                if last else None),
                 "coordinator_accuracy_last_200": (float(np.mean(self.coord_window)) if self.coord_window else None),
                 "median_iteration_seconds": (float(np.median([float(r["seconds"]) for r in rows])) if rows else None),
+                "actors": self.actors, "learner_updates": self.updates,
                 "wall_hours": round(self.wall_seconds() / 3600.0, 3)}
 
     def write_curves(self) -> Path:
@@ -563,8 +660,12 @@ def prepare_run(run_dir: str | Path, config: DQNTrainConfig | None, seed: int | 
 
 
 def train_dqn(run_dir: str | Path, config: DQNTrainConfig, seed: int = 0, device: str = "cpu", resume: bool = True,
-              max_iterations: int | None = None, progress=None) -> dict:
-    """Train (or resume) a run; returns the summary (also written to summary.json)."""
+              max_iterations: int | None = None, progress=None, actors: int = 0, executor=None,
+              alpha: float = 1.0) -> dict:
+    """Train (or resume) a run; returns the summary (also written to summary.json).
+
+    ``actors`` > 0: Ape-X-style actors (``actor_learner``) on ``executor`` (an ``ExecutorConfig``; default:
+    ``actors`` local processes)."""
     from iosg_cli.train.checkpoints import last_checkpoint
     from iosg_cli.train.coordinator_data import CoordinatorRecorder
 
@@ -576,6 +677,12 @@ def train_dqn(run_dir: str | Path, config: DQNTrainConfig, seed: int = 0, device
         trainer.recorder = CoordinatorRecorder(run_dir, resume_iteration=0 if (Path(run_dir) / "coordinator").is_dir()
                                                else None)
         _truncate_log(Path(run_dir) / "log.csv", 0)
-    summary = trainer.run(max_iterations)
+    if actors > 0:
+        from iosg_cli.parallel.executor import ExecutorConfig, make_executor
+
+        with make_executor(executor or ExecutorConfig(workers=actors)) as pool:
+            summary = trainer.run(max_iterations, pool, actors, alpha)
+    else:
+        summary = trainer.run(max_iterations)
     atomic_write_json(Path(run_dir) / "summary.json", summary)
     return summary

@@ -34,7 +34,7 @@ class TSNTrainConfig:
     ways: int = 5
     augment: bool = True
     colour_drop: float = 0.3        # share of episodes whose crops all lose their colour (grey, one hue, one colour)
-    colour_neighbours: float = 0.3  # share of episodes of one object and the objects nearest it in colour
+    colour_neighbours: float = 0.6  # share of episodes of one object and the objects nearest it in colour
     leave_out: tuple = ()           # object sources (family names or prefixes) kept out of training
     seed: int = 0
     threads: int = 2

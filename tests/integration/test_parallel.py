@@ -2,6 +2,7 @@
 object store; bad back ends are refused; Ctrl-C cancels remote tasks."""
 
 import json
+import os
 import subprocess
 import sys
 import time
@@ -12,7 +13,7 @@ import numpy as np
 import pytest
 
 from iosg_cli.errors import IosgError
-from iosg_cli.parallel.executor import ExecutorConfig, LocalExecutor, RayExecutor, make_executor
+from iosg_cli.parallel.executor import LOCAL_RAY_SYSTEM, ExecutorConfig, LocalExecutor, RayExecutor, make_executor
 from iosg_cli.parallel.shipping import FileView, Shipment, installed_roots, unpack
 
 REPO = Path(__file__).resolve().parents[2]
@@ -97,6 +98,22 @@ def test_local_executor_keeps_job_order_and_reports_each_job():
     assert seen == [(k, k * k) for k in range(6)]
 
 
+def _die_once(job, view):
+    """The first attempt at job 1 kills its worker process, as an out-of-memory kill would."""
+    k, folder = job
+    marker = Path(folder) / f"died-{k}"
+    if k == 1 and not marker.exists():
+        marker.write_text("")
+        os._exit(9)
+    return k * 10
+
+
+def test_a_killed_local_worker_is_replaced_and_its_jobs_run_again(tmp_path):
+    with LocalExecutor(2) as pool:
+        assert pool.map(_die_once, [(k, str(tmp_path)) for k in range(4)]) == [0, 10, 20, 30]
+    assert (tmp_path / "died-1").exists()
+
+
 # ---------------------------------------------------------------------------------------------- Ray
 
 ray = pytest.importorskip("ray")
@@ -105,7 +122,8 @@ ray = pytest.importorskip("ray")
 @pytest.fixture(scope="module")
 def ray_instance():
     """A local Ray instance with 2 CPUs and no dashboard, shared by this module's tests."""
-    ray.init(num_cpus=2, include_dashboard=False, logging_level="ERROR", log_to_driver=False)
+    ray.init(num_cpus=2, include_dashboard=False, logging_level="ERROR", log_to_driver=False,
+             _system_config=LOCAL_RAY_SYSTEM)
     yield
     ray.shutdown()
 
@@ -148,9 +166,10 @@ def test_ray_eval_matches_the_local_run_trial_for_trial(ray_instance, tmp_path):
     from iosg_cli.scene.shipped import resolve_shipped
 
     files = [resolve_shipped("coordination")[0], _custom_scene(tmp_path)]
-    local = run_evaluation(files, EvalConfig(trials=2, seed=3, workers=1))
+    local = run_evaluation(files, EvalConfig(trials=2, seed=3, workers=1, max_motions=3))
     seen = []
-    remote = run_evaluation(files, EvalConfig(trials=2, seed=3, workers=2, backend="ray"), progress=seen.append)
+    remote = run_evaluation(files, EvalConfig(trials=2, seed=3, workers=2, backend="ray", max_motions=3),
+                            progress=seen.append)
     assert len(seen) == 4
     assert _comparable(remote) == _comparable(local)
     assert [r.file for r in remote] == [str(f) for f in files for _ in range(2)]    # the driver's names
@@ -221,3 +240,9 @@ def test_a_failing_remote_job_raises_its_own_error(ray_instance, by_value):
         assert pool.backend == "ray"
         with pytest.raises(IosgError, match="job 1 refused"):
             pool.map(_refuse, [1, 2])
+
+
+def test_a_killed_ray_worker_is_replaced_and_its_job_runs_again(ray_instance, by_value, tmp_path):
+    with RayExecutor(2) as pool:
+        assert pool.map(_die_once, [(k, str(tmp_path)) for k in range(3)]) == [0, 10, 20]
+    assert (tmp_path / "died-1").exists()

@@ -1,0 +1,186 @@
+"""Distributed experience collection for ``iosg train-dqn --actors N`` (Ape-X style, in rounds).
+
+Each round, the learner sends its current weights (DQN, target network, f_a once it has started
+learning) to N actors; actor ``a`` plays one training episode with its own epsilon
+(``epsilon ** (1 + alpha * a / (N - 1))``: Ape-X's spread, from the schedule's epsilon for actor 0
+to greedier ones) and
+returns the transitions with their initial priorities (|y - Q(s, a)| under its copy of the models),
+the coordinator samples and the log fields. The learner then adds every transition to its
+prioritised replay in actor order and does the stage's TD updates per motion, as the serial loop
+does, and the next round broadcasts the new weights (every ``N x motions`` learner steps).
+
+An actor's episode depends only on the run seed, the episode index, its actor index and the
+weights it was sent, so a run gives the same result on local processes or Ray, and a killed actor
+(its worker process dies) is simply run again by the executor. Checkpoints are taken at round
+ends and hold everything the learner has (models, optimisers, replay with priorities, RNGs, stage):
+a resumed run repeats exactly what an uninterrupted one does.
+"""
+
+from __future__ import annotations
+
+import io
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from iosg_cli.errors import IosgError
+
+
+@dataclass(frozen=True)
+class ActorJob:
+    config: dict            # DQNTrainConfig.to_dict()
+    run_seed: int
+    stage_index: int
+    stage_start: int
+    iteration: int          # the learner's iteration when the round began (the epsilon schedule)
+    episode: int            # the global index of the episode this actor plays (its seeds)
+    actor: int
+    actors: int
+    alpha: float
+    scene_file: str         # the stage's training scene (absolute, on the driver)
+    weights: bytes
+
+
+@dataclass
+class Episode:
+    steps: list             # StepData of every motion
+    seconds: float
+
+
+def actor_exponent(actor: int, actors: int, alpha: float) -> float:
+    """Ape-X's per-actor epsilon exponent: 1 for the first actor, 1 + alpha for the last."""
+    return 1.0 if actors <= 1 else 1.0 + alpha * actor / (actors - 1)
+
+
+def weights_snapshot(trainer) -> bytes:
+    """The models an actor needs to act as the learner would now."""
+    state = {"dqn": trainer.model.state_dict(), "target": trainer.target.state_dict()}
+    coord = trainer.coordinators.get("iosg")
+    if coord is not None and trainer.normalised:
+        state["coordinator"] = coord.state_dict()
+    buf = io.BytesIO()
+    torch.save(state, buf)
+    return buf.getvalue()
+
+
+def _load_weights(trainer, data: bytes) -> None:
+    state = torch.load(io.BytesIO(data), weights_only=True)
+    trainer.model.load_state_dict(state["dqn"])
+    trainer.target.load_state_dict(state["target"])
+    if "coordinator" in state:
+        trainer._ensure_coordinators()
+        trainer.coordinators["iosg"].load_state_dict(state["coordinator"])
+        trainer.normalised = True
+
+
+def play_episode(job: ActorJob, view) -> Episode:
+    """One actor's training episode with the weights it was sent (runs wherever the executor puts it)."""
+    from iosg_cli.perception.pipeline import make_perceiver
+    from iosg_cli.rollout import rollout
+    from iosg_cli.scene.loader import load_scene
+    from iosg_cli.sim.env import TabletopEnv
+    from iosg_cli.tasks import make_task
+    from iosg_cli.train.dqn import DQNTrainer, TrainingPolicy
+    from iosg_cli.train.dqn_config import config_from_dict
+
+    started = time.perf_counter()
+    torch.set_num_threads(1)
+    config = config_from_dict(job.config, "the learner's training config")
+    config = replace(config, similarity_model=view.path(config.similarity_model))
+    trainer = DQNTrainer(Path("."), config, job.run_seed)
+    trainer.stage_index, trainer.stage_start, trainer.iteration = job.stage_index, job.stage_start, job.iteration
+    trainer.episode = job.episode
+    trainer.epsilon_exponent = actor_exponent(job.actor, job.actors, job.alpha)
+    trainer.rng = np.random.default_rng(np.random.SeedSequence([job.run_seed, 0xAC7, job.episode]))
+    stage = trainer.stage
+    if stage.train_coordinator or stage.kind == "coordinator":
+        trainer._ensure_coordinators()
+    _load_weights(trainer, job.weights)
+    scene = load_scene(view.path(job.scene_file))
+    scene.max_motions = config.episode_motions
+    perceive = make_perceiver(config.similarity, config.segmenter, config.similarity_model)
+    steps = []
+    clock = [time.perf_counter()]
+
+    def collect(tr) -> None:
+        data = trainer.collect_step(tr, initial_priorities=True)
+        data.seconds = time.perf_counter() - clock[0]
+        data.epsilon = trainer.epsilon()
+        steps.append(data)
+        clock[0] = time.perf_counter()
+
+    with TabletopEnv() as env:
+        trainer._push_length = env.config.primitives.push_length
+        trainer._policy = TrainingPolicy(trainer)
+        seed = int(trainer.rng.integers(2 ** 31))
+        rollout(env, scene, trainer._policy, make_task(scene), seed=seed, perceive=perceive, truth=env,
+                num_rotations=trainer.model.config.num_rotations, scene_name=scene.name, on_step=collect)
+    return Episode(steps, time.perf_counter() - started)
+
+
+def _files(trainer) -> list[Path]:
+    """What remote actors read: every stage's training scene and the files it names, the similarity model."""
+    from iosg_cli.evaluation.inputs import scene_inputs
+    from iosg_cli.train.dqn_config import training_scene_file
+
+    files: list[Path] = []
+    for stage in trainer.config.stages:
+        files += scene_inputs(training_scene_file(stage.scene))
+    model = trainer.config.similarity_model
+    if model and Path(model).exists():
+        files.append(Path(model).resolve())
+    return files
+
+
+def run_with_actors(trainer, executor, actors: int, alpha: float = 1.0, max_iterations: int | None = None) -> None:
+    """The learner's loop: rounds of N actor episodes until the schedule ends (or ``max_iterations`` more,
+    at a round end); a checkpoint at the first round end after ``checkpoint_every`` iterations."""
+    from iosg_cli.train.dqn import MAX_EMPTY_EPISODES
+    from iosg_cli.train.dqn_config import training_scene_file
+
+    if trainer.saved_actors is not None and trainer.saved_actors != actors:
+        was = f"--actors {trainer.saved_actors}" if trainer.saved_actors else "the serial loop (no --actors)"
+        raise IosgError(f"this run was trained with {was}", source=str(trainer.run_dir), field="actors",
+                        fix="resume with the same --actors (a resumed run repeats the uninterrupted one exactly)")
+    trainer.actors = actors
+    if trainer.config.similarity_model and Path(trainer.config.similarity_model).exists():
+        trainer.config = replace(trainer.config,
+                                 similarity_model=str(Path(trainer.config.similarity_model).resolve()))
+    files = _files(trainer) if executor.backend == "ray" else []
+    stop_at = None if max_iterations is None else trainer.iteration + max_iterations
+    empty = 0
+    while not trainer.done and (stop_at is None or trainer.iteration < stop_at):
+        stage = trainer.stage
+        if stage.train_coordinator or stage.kind == "coordinator":
+            trainer._ensure_coordinators()
+        weights = weights_snapshot(trainer)
+        scene_file = str(training_scene_file(stage.scene).resolve())
+        jobs = [ActorJob(trainer.config.to_dict(), trainer.seed, trainer.stage_index, trainer.stage_start,
+                         trainer.iteration, trainer.episode + a, a, actors, alpha, scene_file, weights)
+                for a in range(actors)]
+        episodes = executor.map(play_episode, jobs, files)
+        learn_started = time.perf_counter()
+        for episode in episodes:
+            if trainer.done:
+                break
+            if trainer.stage.train_coordinator or trainer.stage.kind == "coordinator":
+                trainer._ensure_coordinators()
+            for data in episode.steps:
+                trainer.learn_step(data)
+            trainer.episode += 1
+            empty = 0 if episode.steps else empty + 1
+            if empty >= MAX_EMPTY_EPISODES:
+                raise IosgError(f"{empty} episodes in a row ended before the first motion (the scene does not "
+                                f"load validly, or starts solved)", source=scene_file,
+                                field=f"stages[{trainer.stage_index}].scene", fix="check the scene with "
+                                "'iosg scenes render', or use another training scene")
+            if trainer.iteration - trainer.stage_start >= trainer.stage.iterations:
+                trainer.stage_index += 1
+                trainer.stage_start = trainer.iteration
+        trainer.learner_seconds += time.perf_counter() - learn_started
+        trainer._log_handle.flush()
+        if trainer.iteration - trainer.last_checkpoint >= trainer.config.checkpoint_every or trainer.done:
+            trainer.save_checkpoint()
