@@ -200,6 +200,29 @@ def scale_table() -> str:
         rows.append(f"| `iosg gen-data`, {g['objects']} objects ({c['views']} views + {c['refs']} references each) "
                     f"| {g['backend']} | {g['workers']} | {g['objects_per_minute']:.1f} objects / min | - "
                     f"| {'yes' if g['same_files'] else 'NO'} |")
+    actors = _load("actors.json")
+    if actors:
+        rows += ["", f"`python benchmarks/bench_actors.py`: `iosg train-dqn`'s default first stage (TSN similarity, depth "
+                 f"segmenter, full-size DQN), about {actors['iterations']} motions from seed 0, on "
+                 f"{actors['machine']['cpus']} CPU cores. Learner busy: TD updates per second of the learner's own "
+                 "time.", "",
+                 "| set-up | environment steps / s | learner updates / s (wall) | learner busy | motions, episodes |",
+                 "| --- | --- | --- | --- | --- |"]
+        for r in actors["setups"]:
+            busy = f"{r['learner_busy_updates_per_second']:.1f}" if r.get("learner_busy_updates_per_second") else "-"
+            rows.append(f"| {r['setup']} | {r['env_steps_per_second']:.2f} | {r['learner_updates_per_second']:.2f} | "
+                        f"{busy} | {r['iterations']}, {r['episodes']} |")
+        curve = actors.get("curve")
+        if curve:
+            rows += ["", f"Learning per environment step, {curve['iterations']} motions each "
+                     f"(`{Path(curve['png']).name}`):", "",
+                     "| run | mean reward, first half | second half | target grasped |",
+                     "| --- | --- | --- | --- |"]
+            for name in ("serial", "2 local actors"):
+                c = curve[name]
+                rate = f"{100 * c['target_grasp_rate']:.0f} %" if c["target_grasp_rate"] is not None else "-"
+                rows.append(f"| {name} | {c['mean_reward_first_half']:.3f} | {c['mean_reward_second_half']:.3f} | "
+                            f"{rate} |")
     return "\n".join(rows)
 
 

@@ -5,25 +5,29 @@
 models:
   - name: tsn-default
     kind: tsn
-    description: Target Similarity Network (ResNet-18 layout, width 16, crop-rgbd input, BCE + triplet), trained on CPU
+    description: Target Similarity Network (ResNet-18 layout, width 16, crop-rgbd input, BCE + triplet), trained on CPU with the scanned YCB family, colour-removed and colour-neighbour episodes
     files:
       - {path: config.json, sha256: 0098a13dc8c490fb605763733013d6a49a2b2a5373fbe6cf09a45872a00c4cd8}
       - {path: model.safetensors, sha256: 97a7048736371a415f9323a55fa6cbc1411aa85c51dc1e759c41a9ba3368f9e9}
     shipped: tsn-default
     license: MIT
-    command: iosg gen-data --out DATA --workers 2 --seed 0 && iosg train-tsn --data DATA --run RUN --steps 4000 --seed 0
-    # 5-way 1-shot, 1000 episodes, seed 0 (iosg eval-tsn --split test --split novel --split household-proxy);
-    # intervals: 95 % percentile bootstrap over target objects. household_proxy: 8 pybullet_data objects picked
-    # after earlier results, some sharing meshes / textures with the catalogue: a development proxy, not
-    # held-out household objects (see the model card).
+    command: iosg gen-data --out DATA --ycb ycb-train --workers 2 --seed 0 && iosg train-tsn --data DATA --run RUN --steps 6000 --seed 0 --threads 1 --colour-neighbours 0.6
+    # 5-way 1-shot, 1000 episodes, seed 0 (iosg eval-tsn --split test --split novel --split test:ycb --split untextured
+    # --split household-proxy); intervals: 95 % percentile bootstrap over target objects. The YCB test split and the
+    # scene-level set were seen while choosing the recipe: development sets (see the model card).
     metrics:
-      tsn_5way_test: 0.981
-      tsn_5way_test_ci95: [0.971, 0.990]
-      tsn_5way_novel: 0.982
-      tsn_5way_novel_ci95: [0.969, 0.992]
-      tsn_5way_household_proxy: 0.902
-      tsn_5way_household_proxy_ci95: [0.803, 0.986]
-      score_15_segments_ms: 11.1
+      tsn_5way_test: 0.990
+      tsn_5way_test_ci95: [0.982, 0.996]
+      tsn_5way_novel: 0.976
+      tsn_5way_novel_ci95: [0.961, 0.987]
+      tsn_5way_test_ycb: 0.993
+      tsn_5way_test_ycb_ci95: [0.984, 1.0]
+      tsn_5way_untextured: 0.925
+      tsn_5way_untextured_ci95: [0.860, 0.981]
+      tsn_5way_household_proxy: 0.850
+      tsn_5way_household_proxy_ci95: [0.652, 0.986]
+      scene_top1_household_confusing: 0.967
+      score_15_segments_ms: 6.7
   - name: tsn-blocks
     kind: tsn
     description: the previous default TSN, trained without scanned objects (the coordination bundle's numbers were measured with it)

@@ -582,6 +582,7 @@ class DQNTrainer:
                 "coordinator_accuracy_last_200": (float(np.mean(self.coord_window)) if self.coord_window else None),
                 "median_iteration_seconds": (float(np.median([float(r["seconds"]) for r in rows])) if rows else None),
                 "actors": self.actors, "learner_updates": self.updates,
+                "learner_seconds": round(self.learner_seconds, 3),   # actors: this session's learning time
                 "wall_hours": round(self.wall_seconds() / 3600.0, 3)}
 
     def write_curves(self) -> Path:

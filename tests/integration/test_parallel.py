@@ -246,3 +246,23 @@ def test_a_killed_ray_worker_is_replaced_and_its_job_runs_again(ray_instance, by
     with RayExecutor(2) as pool:
         assert pool.map(_die_once, [(k, str(tmp_path)) for k in range(3)]) == [0, 10, 20]
     assert (tmp_path / "died-1").exists()
+
+
+def test_record_with_a_joined_cluster_is_refused_before_any_trial(tmp_path):
+    from iosg_cli.evaluation.runner import EvalConfig, run_evaluation
+    from iosg_cli.scene.shipped import resolve_shipped
+
+    with pytest.raises(IosgError, match="on their own nodes"):
+        run_evaluation(resolve_shipped("coordination")[:1],
+                       EvalConfig(trials=1, backend="ray", ray_address="auto", record_dir=str(tmp_path / "rec")))
+    assert not (tmp_path / "rec").exists()
+
+
+def test_gen_data_cli_on_ray_starts_and_stops_its_own_instance(tmp_path):
+    r = iosg("gen-data", "--out", str(tmp_path / "d"), "--limit", "2", "--views", "1", "--refs", "1",
+             "--backend", "ray", "--workers", "2")
+    assert r.returncode == 0, r.stderr
+    index = json.loads((tmp_path / "d" / "index.json").read_text())
+    assert len(index["objects"]) == 2 and all(e["views"] == 1 for e in index["objects"])
+    assert sorted(p.name for p in (tmp_path / "d" / "objects").iterdir()) == sorted(
+        Path(e["file"]).name for e in index["objects"])                # written whole, nothing left over
