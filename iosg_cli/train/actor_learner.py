@@ -4,8 +4,9 @@ Each round, the learner sends its current weights (DQN, target network, f_a once
 learning) to N actors; actor ``a`` plays one training episode with its own epsilon
 (``epsilon ** (1 + alpha * a / (N - 1))``: Ape-X's spread, from the schedule's epsilon for actor 0
 to greedier ones) and
-returns the transitions with their initial priorities (|y - Q(s, a)| under its copy of the models),
-the coordinator samples and the log fields. The learner then adds every transition to its
+sends the transitions with their initial priorities (|y - Q(s, a)| under its copy of the models) to
+the replay (on Ray: a replay actor of its own, ``replay_actor``; locally: back to the learner), and
+returns the coordinator samples and the log fields. The learner then adds every transition to the
 prioritised replay in actor order and does the stage's TD updates per motion, as the serial loop
 does, and the next round broadcasts the new weights (every ``N x motions`` learner steps).
 
@@ -42,6 +43,7 @@ class ActorJob:
     alpha: float
     scene_file: str         # the stage's training scene (absolute, on the driver)
     weights: bytes
+    replay: object = None   # Ray: the replay actor the transitions go to (None: back to the learner)
 
 
 @dataclass
@@ -118,6 +120,12 @@ def play_episode(job: ActorJob, view) -> Episode:
         seed = int(trainer.rng.integers(2 ** 31))
         rollout(env, scene, trainer._policy, make_task(scene), seed=seed, perceive=perceive, truth=env,
                 num_rotations=trainer.model.config.num_rotations, scene_name=scene.name, on_step=collect)
+    if job.replay is not None:              # straight to the replay actor; the learner commits them in order
+        import ray
+
+        ray.get([job.replay.stage.remote((job.episode, k), data.transitions) for k, data in enumerate(steps)])
+        for k, data in enumerate(steps):
+            data.transitions, data.staged = [], (job.episode, k)
     return Episode(steps, time.perf_counter() - started)
 
 
@@ -137,10 +145,8 @@ def _files(trainer) -> list[Path]:
 
 def run_with_actors(trainer, executor, actors: int, alpha: float = 1.0, max_iterations: int | None = None) -> None:
     """The learner's loop: rounds of N actor episodes until the schedule ends (or ``max_iterations`` more,
-    at a round end); a checkpoint at the first round end after ``checkpoint_every`` iterations."""
-    from iosg_cli.train.dqn import MAX_EMPTY_EPISODES
-    from iosg_cli.train.dqn_config import training_scene_file
-
+    at a round end); a checkpoint at the first round end after ``checkpoint_every`` iterations. On Ray
+    the replay runs as an actor of its own (``replay_actor``) that the actors send their transitions to."""
     if trainer.saved_actors is not None and trainer.saved_actors != actors:
         was = f"--actors {trainer.saved_actors}" if trainer.saved_actors else "the serial loop (no --actors)"
         raise IosgError(f"this run was trained with {was}", source=str(trainer.run_dir), field="actors",
@@ -150,6 +156,24 @@ def run_with_actors(trainer, executor, actors: int, alpha: float = 1.0, max_iter
         trainer.config = replace(trainer.config,
                                  similarity_model=str(Path(trainer.config.similarity_model).resolve()))
     files = _files(trainer) if executor.backend == "ray" else []
+    remote = None
+    if executor.backend == "ray":                # the replay as an actor of its own, on the cluster
+        from iosg_cli.train.replay_actor import RemoteReplay
+
+        remote = trainer.replay = RemoteReplay(trainer.replay)
+    try:
+        _rounds(trainer, executor, actors, alpha, max_iterations, files, remote)
+        if remote is not None:                   # back into this process, as it is now (the last checkpoint)
+            trainer.replay = remote.local()
+    finally:
+        if remote is not None:
+            remote.close()
+
+
+def _rounds(trainer, executor, actors: int, alpha: float, max_iterations: int | None, files, remote) -> None:
+    from iosg_cli.train.dqn import MAX_EMPTY_EPISODES
+    from iosg_cli.train.dqn_config import training_scene_file
+
     stop_at = None if max_iterations is None else trainer.iteration + max_iterations
     empty = 0
     while not trainer.done and (stop_at is None or trainer.iteration < stop_at):
@@ -158,8 +182,11 @@ def run_with_actors(trainer, executor, actors: int, alpha: float = 1.0, max_iter
             trainer._ensure_coordinators()
         weights = weights_snapshot(trainer)
         scene_file = str(training_scene_file(stage.scene).resolve())
+        if remote is not None:
+            remote.drop_staged()                 # what a cut-short round staged and the learner never took
         jobs = [ActorJob(trainer.config.to_dict(), trainer.seed, trainer.stage_index, trainer.stage_start,
-                         trainer.iteration, trainer.episode + a, a, actors, alpha, scene_file, weights)
+                         trainer.iteration, trainer.episode + a, a, actors, alpha, scene_file, weights,
+                         None if remote is None else remote.handle)
                 for a in range(actors)]
         episodes = executor.map(play_episode, jobs, files)
         learn_started = time.perf_counter()

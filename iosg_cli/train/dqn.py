@@ -74,6 +74,7 @@ class StepData:
     coord_hit: int | None = None                        # whether f_a's call (p_c >= tau) was right
     seconds: float | None = None                        # an actor's time for the motion (None: measured here)
     epsilon: float | None = None                        # an actor's epsilon (None: the schedule's)
+    staged: tuple | None = None                         # (episode, motion) of transitions at the replay actor
 
 
 def _rng_state(rng: np.random.Generator) -> dict:
@@ -294,6 +295,8 @@ class DQNTrainer:
         from iosg_cli.train.dqn_update import sync_target, td_step
 
         stage = self.stage
+        if data.staged is not None:              # sent by an actor to the replay actor: taken in, in order
+            self.replay.commit(data.staged)
         for transition, priority in data.transitions:
             self.replay.add(transition, priority)
         for features, crop, label in data.oracle_grasps:

@@ -266,3 +266,42 @@ def test_gen_data_cli_on_ray_starts_and_stops_its_own_instance(tmp_path):
     assert len(index["objects"]) == 2 and all(e["views"] == 1 for e in index["objects"])
     assert sorted(p.name for p in (tmp_path / "d" / "objects").iterdir()) == sorted(
         Path(e["file"]).name for e in index["objects"])                # written whole, nothing left over
+
+
+def _transition(k: int) -> dict:
+    state = np.full((5, 8, 8), float(k), np.float32)
+    return {"state": state, "next_state": state + 1, "action": np.array([k % 2, 0, k % 8, 3]),
+            "reward": 0.5 * (k % 3), "done": k % 4 == 0}
+
+
+def test_the_replay_actor_grows_and_samples_as_the_local_buffer_does(ray_instance, tmp_path):
+    from iosg_cli.train.replay import PrioritizedReplay
+    from iosg_cli.train.replay_actor import RemoteReplay
+
+    local, remote = PrioritizedReplay(16), RemoteReplay(PrioritizedReplay(16))
+    try:
+        remote.stage((1, 0), [(_transition(k), 0.1 * k) for k in range(3)])     # staged by an actor
+        remote.stage((0, 0), [(_transition(9), None)])
+        remote.stage((7, 0), [(_transition(5), 2.0)])                          # never taken: dropped
+        for key in ((0, 0), (1, 0)):                                           # committed in the learner's order
+            remote.commit(key)
+        remote.drop_staged()
+        for k, p in [(9, None)] + [(k, 0.1 * k) for k in range(3)]:
+            local.add(_transition(k), p)
+        assert len(remote) == len(local) == 4
+        a, b = np.random.default_rng(5), np.random.default_rng(5)
+        for _ in range(3):
+            i_l, batch_l, w_l = local.sample(2, a)
+            i_r, batch_r, w_r = remote.sample(2, b)                            # with the learner's generator
+            assert np.array_equal(i_l, i_r) and np.array_equal(w_l, w_r)
+            assert all(np.array_equal(x["state"], y["state"]) for x, y in zip(batch_l, batch_r))
+            local.update_priorities(i_l, [0.3, 0.7])
+            remote.update_priorities(i_r, [0.3, 0.7])
+        assert a.random() == b.random()                                        # the generator moved alike
+        remote.save(tmp_path / "replay.npz")
+        back = PrioritizedReplay.load(tmp_path / "replay.npz")
+        assert np.array_equal(back._priorities[:4], local._priorities[:4])
+        with pytest.raises(KeyError):
+            remote.commit((7, 0))                                              # dropped for good
+    finally:
+        remote.close()
