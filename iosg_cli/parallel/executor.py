@@ -136,9 +136,9 @@ class LocalExecutor(Executor):
         results: dict[int, object] = {}
         deaths = 0
         while len(results) < len(jobs):
-            pool = self._pool()
-            futures = {k: pool.submit(_local_call, fn, jobs[k]) for k in range(len(jobs)) if k not in results}
-            try:
+            try:                                     # a worker that died between maps breaks submit too
+                pool = self._pool()
+                futures = {k: pool.submit(_local_call, fn, jobs[k]) for k in range(len(jobs)) if k not in results}
                 for k, future in futures.items():   # in job order; not map: it cancels futures the pool then
                     results[k] = future.result()     # fails to mark broken
                     if progress:

@@ -115,3 +115,49 @@ def test_actor_epsilons_spread_from_the_schedule_to_greedier():
     assert actor_exponent(0, 1, 7.0) == 1.0
     assert [actor_exponent(a, 3, 1.0) for a in range(3)] == [1.0, 1.5, 2.0]
     assert 0.4 ** actor_exponent(2, 3, 1.0) < 0.4 ** actor_exponent(0, 3, 1.0)
+
+
+def _spawned_workers(pid: int) -> list[int]:
+    """The multiprocessing worker processes under ``pid`` (from /proc)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+            cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        ppid = int(stat.rsplit(")", 1)[1].split()[1])
+        if ppid == pid and "multiprocessing" in cmdline and "spawn_main" in cmdline:
+            found.append(int(entry.name))
+    return found
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="finds the actor processes through /proc")
+def test_a_killed_actor_is_replaced_and_training_goes_on_to_the_same_result(straight):
+    import os
+    import signal
+    import time
+
+    folder, run = straight
+    killed = folder / "killed-actor"
+    proc = subprocess.Popen([sys.executable, "-m", "iosg_cli", "train-dqn", "--run", str(killed), "--config",
+                             str(folder / "small.yaml"), "--seed", "3", "--actors", "2"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline, victim = time.monotonic() + 240, None
+        while time.monotonic() < deadline and proc.poll() is None and victim is None:
+            log = killed / "log.csv"
+            workers = _spawned_workers(proc.pid)
+            if log.is_file() and len(rows(killed)) >= 1 and workers:     # mid-run: after the first round
+                victim = workers[0]
+                os.kill(victim, signal.SIGKILL)
+            time.sleep(0.05)
+        assert victim is not None, "the run ended before an actor could be killed"
+        _, err = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    assert rows(killed) == rows(run) and same_weights(killed, run)
