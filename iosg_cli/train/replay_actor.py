@@ -97,7 +97,7 @@ class RemoteReplay:
     def sample(self, batch_size: int, rng: np.random.Generator, beta: float = 0.4):
         idx, batch, weights, state = self._get(self.handle.sample.remote(batch_size, rng.bit_generator.state, beta))
         rng.bit_generator.state = state
-        return idx, batch, weights
+        return np.array(idx), batch, np.array(weights)      # writable copies of what Ray hands over
 
     def update_priorities(self, indices, td_errors) -> None:
         self._get(self.handle.update_priorities.remote(np.asarray(indices), np.asarray(td_errors)))
