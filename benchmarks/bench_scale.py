@@ -16,21 +16,11 @@ import json
 import os
 import tempfile
 import time
-from dataclasses import asdict
 from pathlib import Path
 
 from iosg_cli.fileio import atomic_write_json
 
 
-def _eval_rows(results) -> list[dict]:
-    rows = []
-    for r in results:
-        row = asdict(r)
-        row.pop("seconds")
-        for step in row["steps"]:
-            step.pop("seconds", None)
-        rows.append(row)
-    return rows
 
 
 def main():
@@ -46,7 +36,7 @@ def main():
 
     from iosg_cli.data.catalog import builtin_catalog
     from iosg_cli.data.gendata import GenDataConfig, generate
-    from iosg_cli.evaluation.runner import EvalConfig, run_evaluation
+    from iosg_cli.evaluation.runner import EvalConfig, run_evaluation, without_timings
     from iosg_cli.parallel.executor import LOCAL_RAY_SYSTEM, ExecutorConfig
     from iosg_cli.scene.shipped import resolve_shipped
 
@@ -73,7 +63,7 @@ def main():
             results = run_evaluation(scenes, EvalConfig(trials=args.trials, workers=workers, backend=backend,
                                                         ray_address=address))
             seconds = time.perf_counter() - t0
-            rows = _eval_rows(results)
+            rows = without_timings(results)
             reference_eval = reference_eval or rows
             report["eval"].append({"backend": backend, "workers": workers, "trials": len(results),
                                    "seconds": seconds, "trials_per_minute": 60 * len(results) / seconds,

@@ -174,20 +174,11 @@ def with_paths(obj: CatalogObject, path: Callable) -> CatalogObject:
     return replace(obj, spec=replace(spec, urdf=path(spec.urdf), mesh=path(spec.mesh), texture=texture))
 
 
-def _absolute(p):
-    return None if p is None else str(Path(p).resolve())
-
-
 def catalog_files(objects: list[CatalogObject]) -> list[Path]:
-    """The files remote workers need: the folders of the objects' URDFs and meshes, texture images."""
-    files = set()
-    for o in objects:
-        for p in (o.spec.urdf, o.spec.mesh):
-            if p:
-                files.add(Path(p).resolve().parent)
-        if o.spec.texture is not None and o.spec.texture.path:
-            files.add(Path(o.spec.texture.path).resolve())
-    return sorted(files)
+    """The files remote workers need: every object's files (``object_files``), once."""
+    from iosg_cli.evaluation.inputs import object_files
+
+    return sorted({f for o in objects for f in object_files(o.spec)})
 
 
 def _render_job(job, view) -> tuple[dict, bytes | None]:
@@ -218,7 +209,9 @@ def generate(out_dir: str | Path, catalog: list[CatalogObject], cfg: GenDataConf
     for o in catalog:
         by_split.setdefault(o.split, []).append(o)
         by_group.setdefault(o.clutter_group, []).append(o)
-    absolute = {o.id: with_paths(o, _absolute) for o in catalog}    # a worker has another working folder
+    from iosg_cli.parallel.shipping import driver_path
+
+    absolute = {o.id: with_paths(o, driver_path) for o in catalog}  # a worker has another working folder
     entries: dict[int, dict] = {}
     jobs, slots = [], []
     for k, o in enumerate(catalog):

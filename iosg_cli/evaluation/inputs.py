@@ -59,20 +59,25 @@ def similarity_model_inputs(similarity: str | None, model: str | None) -> list[P
     return []
 
 
+def object_files(spec) -> list[Path]:
+    """The files an object spec names: the folders of its URDF and mesh (their meshes and textures lie
+    beside them) and its texture image."""
+    files = [Path(p).resolve().parent for p in (spec.urdf, spec.mesh) if p]
+    if spec.texture is not None and spec.texture.path:
+        files.append(Path(spec.texture.path).resolve())
+    return files
+
+
 def scene_inputs(scene_file: str | Path) -> list[Path]:
-    """A scene file and every file it names: the folders of its URDFs and meshes (their meshes and textures
-    lie beside them), texture images and the reference image. Generated objects from ``object_sets``
-    outside pybullet_data are named as they are written (relative to the working folder)."""
+    """A scene file and every file it names: its objects' files (``object_files``) and the reference
+    image. Generated objects from ``object_sets`` outside pybullet_data are named as they are written
+    (relative to the working folder)."""
     from iosg_cli.scene.loader import load_scene
 
     scene = load_scene(scene_file)
     files = [Path(scene_file).resolve()]
     for spec in scene.objects:
-        for path in (spec.urdf, spec.mesh):
-            if path:
-                files.append(Path(path).resolve().parent)
-        if spec.texture is not None and spec.texture.path:
-            files.append(Path(spec.texture.path).resolve())
+        files += object_files(spec)
     if scene.reference.image:
         files.append(Path(scene.reference.image).resolve())
     if scene.generator is not None:

@@ -111,9 +111,7 @@ def _eval_job(job, view):
     """One trial wherever it runs: the driver's scene and model paths read through ``view``; the result
     names the driver's scene file, so that every back end reports the same."""
     scene_file, trial, config = job
-    local = replace(config, model=view.path(config.model),
-                    policy_options=tuple((k, view.path(v) if k == "model" else v) for k, v in config.policy_options))
-    result = run_trial(view.path(scene_file), trial, local)
+    result = run_trial(view.path(scene_file), trial, _with_model_paths(config, view.path))
     result.file = scene_file
     return result
 
@@ -125,15 +123,14 @@ def _job_files(scene_files: list[Path], config: EvalConfig) -> list[Path]:
     files: list[Path] = []
     for f in scene_files:
         files += scene_inputs(f)
-    for model in [config.model, dict(config.policy_options).get("model")]:
-        if model and Path(model).exists():
-            files.append(Path(model).resolve())
-    return files
+    models = [config.model, dict(config.policy_options).get("model")]
+    return files + [Path(m) for m in models if m and Path(m).exists()]       # already absolute (driver_path)
 
 
-def _absolute(path: str | None) -> str | None:
-    """A path the driver can see, made absolute (a worker has another working folder); names pass as they are."""
-    return str(Path(path).resolve()) if path and Path(path).exists() else path
+def _with_model_paths(config: EvalConfig, path: Callable) -> EvalConfig:
+    """``config`` with its model paths (the similarity model, the learned policy's) passed through ``path``."""
+    return replace(config, model=path(config.model),
+                   policy_options=tuple((k, path(v) if k == "model" else v) for k, v in config.policy_options))
 
 
 @contextmanager
@@ -169,13 +166,26 @@ def run_evaluation(scene_files: list[Path], config: EvalConfig,
 
         raise IosgError("step pictures are written by the workers, on their own nodes", source="--record",
                         fix="record with --backend local, or with Ray started here (no --ray-address)")
-    run_config = replace(config, model=_absolute(config.model),
-                         policy_options=tuple((k, _absolute(v) if k == "model" else v) for k, v in config.policy_options))
+    from iosg_cli.parallel.shipping import driver_path
+
+    run_config = _with_model_paths(config, driver_path)     # a worker has another working folder
     jobs = [(str(f), t, run_config) for f in scene_files for t in range(config.trials)]
     with _signals_raise(), make_executor(executor_cfg) as executor:
         files = _job_files(scene_files, run_config) if executor.backend == "ray" else []
         results = executor.map(_eval_job, jobs, files, (lambda k, r: progress(r)) if progress else None)
     return results
+
+
+def without_timings(results: list[TrialResult]) -> list[dict]:
+    """The trials as dicts without their wall times (the only fields that differ between identical runs)."""
+    rows = []
+    for r in results:
+        row = asdict(r)
+        row.pop("seconds")
+        for step in row["steps"]:
+            step.pop("seconds", None)
+        rows.append(row)
+    return rows
 
 
 def summarise(results: list[TrialResult], config: EvalConfig) -> dict:

@@ -205,6 +205,7 @@ class RayExecutor(Executor):
         ray = import_ray()
         self.workers = workers
         self.started = False
+        self._shipments: dict = {}     # the files' object-store copy, put once for every map that sends them
         if not ray.is_initialized():
             quiet = {"logging_level": "ERROR", "log_to_driver": False}
             try:
@@ -223,7 +224,10 @@ class RayExecutor(Executor):
     def map(self, fn: Callable, jobs: Sequence, files=(), progress: Callable | None = None) -> list:
         import ray
 
-        shipment = ray.put(Shipment.pack(files))
+        key = tuple(str(f) for f in files)
+        if key not in self._shipments:               # train-dqn's actors send the same files every round
+            self._shipments[key] = ray.put(Shipment.pack(files))
+        shipment = self._shipments[key]
         task = ray.remote(num_cpus=1, max_retries=3)(_ray_call)   # retried only when a worker process dies
         results: list = [None] * len(jobs)
         pending: dict = {}
@@ -246,6 +250,7 @@ class RayExecutor(Executor):
         return results
 
     def close(self) -> None:
+        self._shipments.clear()
         if self.started:
             import ray
 

@@ -19,6 +19,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 
+def driver_path(p: str | None) -> str | None:
+    """A path this process can see, made absolute (a worker has another working folder); names such as
+    'zoo:NAME' and missing paths pass as they are."""
+    return str(Path(p).resolve()) if p and Path(p).exists() else p
+
+
 def installed_roots() -> dict[str, Path]:
     """Folders every node has as part of its installation, by a stable name."""
     import pybullet_data

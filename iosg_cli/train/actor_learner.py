@@ -27,7 +27,6 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from iosg_cli.errors import IosgError
 
 
 @dataclass(frozen=True)
@@ -137,24 +136,17 @@ def _files(trainer) -> list[Path]:
     files: list[Path] = []
     for stage in trainer.config.stages:
         files += scene_inputs(training_scene_file(stage.scene))
-    model = trainer.config.similarity_model
-    if model and Path(model).exists():
-        files.append(Path(model).resolve())
-    return files
+    model = trainer.config.similarity_model                  # already absolute (driver_path)
+    return files + ([Path(model)] if model and Path(model).exists() else [])
 
 
 def run_with_actors(trainer, executor, actors: int, alpha: float = 1.0, max_iterations: int | None = None) -> None:
     """The learner's loop: rounds of N actor episodes until the schedule ends (or ``max_iterations`` more,
     at a round end); a checkpoint at the first round end after ``checkpoint_every`` iterations. On Ray
     the replay runs as an actor of its own (``replay_actor``) that the actors send their transitions to."""
-    if trainer.saved_actors is not None and trainer.saved_actors != actors:
-        was = f"--actors {trainer.saved_actors}" if trainer.saved_actors else "the serial loop (no --actors)"
-        raise IosgError(f"this run was trained with {was}", source=str(trainer.run_dir), field="actors",
-                        fix="resume with the same --actors (a resumed run repeats the uninterrupted one exactly)")
-    trainer.actors = actors
-    if trainer.config.similarity_model and Path(trainer.config.similarity_model).exists():
-        trainer.config = replace(trainer.config,
-                                 similarity_model=str(Path(trainer.config.similarity_model).resolve()))
+    from iosg_cli.parallel.shipping import driver_path
+
+    trainer.config = replace(trainer.config, similarity_model=driver_path(trainer.config.similarity_model))
     files = _files(trainer) if executor.backend == "ray" else []
     remote = None
     if executor.backend == "ray":                # the replay as an actor of its own, on the cluster
@@ -171,7 +163,6 @@ def run_with_actors(trainer, executor, actors: int, alpha: float = 1.0, max_iter
 
 
 def _rounds(trainer, executor, actors: int, alpha: float, max_iterations: int | None, files, remote) -> None:
-    from iosg_cli.train.dqn import MAX_EMPTY_EPISODES
     from iosg_cli.train.dqn_config import training_scene_file
 
     stop_at = None if max_iterations is None else trainer.iteration + max_iterations
@@ -197,17 +188,8 @@ def _rounds(trainer, executor, actors: int, alpha: float, max_iterations: int | 
                 trainer._ensure_coordinators()
             for data in episode.steps:
                 trainer.learn_step(data)
-            trainer.episode += 1
-            empty = 0 if episode.steps else empty + 1
-            if empty >= MAX_EMPTY_EPISODES:
-                raise IosgError(f"{empty} episodes in a row ended before the first motion (the scene does not "
-                                f"load validly, or starts solved)", source=scene_file,
-                                field=f"stages[{trainer.stage_index}].scene", fix="check the scene with "
-                                "'iosg scenes render', or use another training scene")
-            if trainer.iteration - trainer.stage_start >= trainer.stage.iterations:
-                trainer.stage_index += 1
-                trainer.stage_start = trainer.iteration
+            empty = trainer.end_episode(bool(episode.steps), empty, scene_file)
         trainer.learner_seconds += time.perf_counter() - learn_started
         trainer._log_handle.flush()
-        if trainer.iteration - trainer.last_checkpoint >= trainer.config.checkpoint_every or trainer.done:
+        if trainer.checkpoint_due:
             trainer.save_checkpoint()

@@ -23,6 +23,7 @@ import io
 import json
 import time
 from collections import deque
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -338,13 +339,14 @@ class DQNTrainer:
         if self.progress:
             self.progress(rec, self)
 
-    def _priority(self, transition: dict, d) -> float:
-        """An actor's initial priority for a transition (Ape-X): |y - Q(s, a)| under its copy of the models."""
+    def _priority(self, transition: dict, d) -> float | None:
+        """An actor's initial priority for a transition (Ape-X): |y - Q(s, a)| under its copy of the models
+        (None without a decision: the replay's maximum)."""
         from iosg_cli.train.dqn_update import future_value
 
-        grasp, r, i, j = (int(v) for v in transition["action"])
         if d is None:
             return None
+        grasp, r, i, j = (int(v) for v in transition["action"])
         q = float((d.q_grasp if grasp else d.q_push)[r, i, j])
         if transition["done"]:
             future = 0.0
@@ -416,32 +418,72 @@ class DQNTrainer:
 
         ``actors`` > 0: experience comes from that many actors run by ``executor`` (``actor_learner``).
         """
-        if actors > 0:
-            return self._run_actors(executor, actors, alpha, max_iterations)
-        if self.saved_actors:
-            raise IosgError(f"this run was trained with --actors {self.saved_actors}", source=str(self.run_dir),
-                            field="actors", fix=f"resume with --actors {self.saved_actors}")
-        from iosg_cli.perception.pipeline import make_perceiver
-        from iosg_cli.rollout import rollout
-        from iosg_cli.scene.loader import load_scene
-        from iosg_cli.sim.env import TabletopEnv
-        from iosg_cli.tasks import make_task
+        if self.saved_actors is not None and self.saved_actors != actors:
+            was = f"--actors {self.saved_actors}" if self.saved_actors else "the serial loop (no --actors)"
+            raise IosgError(f"this run was trained with {was}", source=str(self.run_dir), field="actors",
+                            fix=f"resume with {was} (a resumed run repeats the uninterrupted one exactly)")
+        self.actors = actors
+        with self._open_log() as handle:
+            if actors > 0:
+                from iosg_cli.train.actor_learner import run_with_actors
+
+                run_with_actors(self, executor, actors, alpha, max_iterations)
+            else:
+                self._run_serial(handle, max_iterations)
+        if self.iteration != self.last_checkpoint:
+            self.save_checkpoint()
+        return self.summary()
+
+    @contextmanager
+    def _open_log(self):
+        """RUN/log.csv opened for appending (its header written once) as ``self._log``; the recorder ready."""
         from iosg_cli.train.coordinator_data import CoordinatorRecorder
 
         self.run_dir.mkdir(parents=True, exist_ok=True)
         if self.recorder is None:
             self.recorder = CoordinatorRecorder(self.run_dir)
-        perceive = make_perceiver(self.config.similarity, self.config.segmenter, self.config.similarity_model)
-        stop_at = None if max_iterations is None else self.iteration + max_iterations
         log_path = self.run_dir / "log.csv"
         new_log = not log_path.exists()
-        scenes: dict[str, object] = {}
-        empty = 0
-        with open(log_path, "a", newline="") as handle, TabletopEnv() as env:
-            self._push_length = env.config.primitives.push_length
+        with open(log_path, "a", newline="") as handle:
+            self._log_handle = handle
             self._log = csv.DictWriter(handle, fieldnames=LOG_FIELDS)
             if new_log:
                 self._log.writeheader()
+            yield handle
+
+    def end_episode(self, moved: bool, empty: int, scene_source: str) -> int:
+        """Count an episode; refuse a scene whose episodes keep ending before the first motion; move to the
+        next stage when this one's iterations are done. Returns the run of empty episodes so far."""
+        self.episode += 1
+        empty = 0 if moved else empty + 1
+        if empty >= MAX_EMPTY_EPISODES:
+            raise IosgError(f"{empty} episodes in a row ended before the first motion (the scene does not "
+                            f"load validly, or starts solved)", source=scene_source,
+                            field=f"stages[{self.stage_index}].scene", fix="check the scene with "
+                            "'iosg scenes render', or use another training scene")
+        if self.iteration - self.stage_start >= self.stage.iterations:
+            self.stage_index += 1
+            self.stage_start = self.iteration
+        return empty
+
+    @property
+    def checkpoint_due(self) -> bool:
+        return self.iteration - self.last_checkpoint >= self.config.checkpoint_every or self.done
+
+    def _run_serial(self, handle, max_iterations: int | None) -> None:
+        """The serial loop: episodes in this process's simulator, a TD update after every motion."""
+        from iosg_cli.perception.pipeline import make_perceiver
+        from iosg_cli.rollout import rollout
+        from iosg_cli.scene.loader import load_scene
+        from iosg_cli.sim.env import TabletopEnv
+        from iosg_cli.tasks import make_task
+
+        perceive = make_perceiver(self.config.similarity, self.config.segmenter, self.config.similarity_model)
+        stop_at = None if max_iterations is None else self.iteration + max_iterations
+        scenes: dict[str, object] = {}
+        empty = 0
+        with TabletopEnv() as env:
+            self._push_length = env.config.primitives.push_length
             self._policy = TrainingPolicy(self)
             while not self.done and (stop_at is None or self.iteration < stop_at):
                 stage = self.stage
@@ -456,41 +498,10 @@ class DQNTrainer:
                 before = self.iteration
                 rollout(env, scene, self._policy, make_task(scene), seed=seed, perceive=perceive, truth=env,
                         num_rotations=self.model.config.num_rotations, scene_name=scene.name, on_step=self.on_step)
-                self.episode += 1
-                empty = 0 if self.iteration > before else empty + 1
-                if empty >= MAX_EMPTY_EPISODES:
-                    raise IosgError(f"{empty} episodes in a row ended before the first motion (the scene does not "
-                                    f"load validly, or starts solved)", source=str(training_scene_file(stage.scene)),
-                                    field=f"stages[{self.stage_index}].scene", fix="check the scene with "
-                                    "'iosg scenes render', or use another training scene")
+                empty = self.end_episode(self.iteration > before, empty, str(training_scene_file(stage.scene)))
                 handle.flush()
-                if self.iteration - self.stage_start >= stage.iterations:
-                    self.stage_index += 1
-                    self.stage_start = self.iteration
-                if self.iteration - self.last_checkpoint >= self.config.checkpoint_every or self.done:
+                if self.checkpoint_due:
                     self.save_checkpoint()
-        if self.iteration != self.last_checkpoint:
-            self.save_checkpoint()
-        return self.summary()
-
-    def _run_actors(self, executor, actors: int, alpha: float, max_iterations: int | None) -> dict:
-        from iosg_cli.train.actor_learner import run_with_actors
-        from iosg_cli.train.coordinator_data import CoordinatorRecorder
-
-        self.run_dir.mkdir(parents=True, exist_ok=True)
-        if self.recorder is None:
-            self.recorder = CoordinatorRecorder(self.run_dir)
-        log_path = self.run_dir / "log.csv"
-        new_log = not log_path.exists()
-        with open(log_path, "a", newline="") as handle:
-            self._log_handle = handle
-            self._log = csv.DictWriter(handle, fieldnames=LOG_FIELDS)
-            if new_log:
-                self._log.writeheader()
-            run_with_actors(self, executor, actors, alpha, max_iterations)
-        if self.iteration != self.last_checkpoint:
-            self.save_checkpoint()
-        return self.summary()
 
     # ------------------------------------------------------------ checkpoints
     def save_checkpoint(self) -> Path:

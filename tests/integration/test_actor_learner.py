@@ -1,16 +1,18 @@
 """train-dqn --actors N: actors collect, the learner trains; same result on local processes and Ray; exact resume."""
 
-import csv
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-from safetensors.numpy import load_file
 
 from iosg_cli.train.actor_learner import actor_exponent
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from support.runs import last_checkpoint as last, log_rows as rows, same_weights  # noqa: E402
 
 SMALL = """\
 similarity: oracle
@@ -31,24 +33,6 @@ stages:
 
 def iosg(*args, **kw):
     return subprocess.run([sys.executable, "-m", "iosg_cli", *args], capture_output=True, text=True, **kw)
-
-
-def rows(run: Path) -> list[dict]:
-    with open(run / "log.csv", newline="") as handle:
-        return [{k: v for k, v in r.items() if k != "seconds"} for r in csv.DictReader(handle)]
-
-
-def last(run: Path) -> Path:
-    return run / "checkpoints" / (run / "checkpoints" / "last").read_text().strip()
-
-
-def weights(run: Path) -> dict:
-    return load_file(str(last(run) / "dqn" / "model.safetensors"))
-
-
-def same_weights(a: Path, b: Path) -> bool:
-    wa, wb = weights(a), weights(b)
-    return wa.keys() == wb.keys() and all(np.array_equal(wa[k], wb[k]) for k in wa)
 
 
 @pytest.fixture(scope="module")

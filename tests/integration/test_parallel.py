@@ -6,37 +6,24 @@ import os
 import subprocess
 import sys
 import time
-from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from iosg_cli.errors import IosgError
+from iosg_cli.evaluation.runner import without_timings
 from iosg_cli.parallel.executor import LOCAL_RAY_SYSTEM, ExecutorConfig, LocalExecutor, RayExecutor, make_executor
 from iosg_cli.parallel.shipping import FileView, Shipment, installed_roots, unpack
 
-REPO = Path(__file__).resolve().parents[2]
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from support.objects import box_folder  # noqa: E402
 
-BOX_URDF = """<?xml version="1.0"?>
-<robot name="{name}"><link name="base_link">
-  <inertial><mass value="0.1"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>
-  <visual><geometry><box size="{x} {y} {z}"/></geometry><material name="m"><color rgba="{rgba}"/></material></visual>
-  <collision><geometry><box size="{x} {y} {z}"/></geometry></collision>
-</link></robot>
-"""
+COLOURS = ("0.9 0.2 0.1 1", "0.1 0.3 0.9 1", "0.2 0.8 0.2 1")
 
 
 def iosg(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "iosg_cli", *args], capture_output=True, text=True, cwd=cwd)
-
-
-def _box_folder(root: Path, sizes, rgba=("0.9 0.2 0.1 1", "0.1 0.3 0.9 1", "0.2 0.8 0.2 1")) -> Path:
-    for k, (x, y, z) in enumerate(sizes):
-        sub = root / f"{k:03d}_box"
-        sub.mkdir(parents=True)
-        (sub / "model.urdf").write_text(BOX_URDF.format(name=sub.name, x=x, y=y, z=z, rgba=rgba[k % len(rgba)]))
-    return root
 
 
 # ---------------------------------------------------------------------------------------------- shipping
@@ -130,7 +117,7 @@ def ray_instance():
 
 def _custom_scene(tmp_path: Path) -> Path:
     """A scene outside the repository whose target is a URDF beside it: it has to travel to the workers."""
-    _box_folder(tmp_path / "objects", [(0.04, 0.04, 0.04)])
+    box_folder(tmp_path / "objects", [(0.04, 0.04, 0.04)], COLOURS, mass=0.1)
     scene = tmp_path / "scenes" / "box-scene.yaml"
     scene.parent.mkdir(parents=True)
     scene.write_text("""version: 1
@@ -150,15 +137,6 @@ objects:
     return scene
 
 
-def _comparable(results) -> list[dict]:
-    rows = []
-    for r in results:
-        row = asdict(r)
-        row.pop("seconds")
-        for step in row["steps"]:
-            step.pop("seconds", None)
-        rows.append(row)
-    return rows
 
 
 def test_ray_eval_matches_the_local_run_trial_for_trial(ray_instance, tmp_path):
@@ -171,7 +149,7 @@ def test_ray_eval_matches_the_local_run_trial_for_trial(ray_instance, tmp_path):
     remote = run_evaluation(files, EvalConfig(trials=2, seed=3, workers=2, backend="ray", max_motions=3),
                             progress=seen.append)
     assert len(seen) == 4
-    assert _comparable(remote) == _comparable(local)
+    assert without_timings(remote) == without_timings(local)
     assert [r.file for r in remote] == [str(f) for f in files for _ in range(2)]    # the driver's names
     assert any(r.success for r in local if r.scene == "custom-box")             # the shipped URDF was loaded
 
@@ -180,7 +158,8 @@ def test_ray_gen_data_writes_the_same_files_as_local(ray_instance, tmp_path):
     from iosg_cli.data.catalog import builtin_catalog, user_catalog
     from iosg_cli.data.gendata import GenDataConfig, generate
 
-    folder = _box_folder(tmp_path / "boxes", [(0.04, 0.05, 0.03), (0.06, 0.03, 0.03), (0.05, 0.05, 0.05)])
+    folder = box_folder(tmp_path / "boxes", [(0.04, 0.05, 0.03), (0.06, 0.03, 0.03), (0.05, 0.05, 0.05)], COLOURS,
+                        mass=0.1)
     catalog = builtin_catalog(2, 0, 0)[:2] + user_catalog(folder, "mine")
     cfg = GenDataConfig(views_per_object=2, refs_per_object=1, distractors=1)
     local = generate(tmp_path / "local", catalog, cfg, workers=1)

@@ -1,16 +1,16 @@
 """iosg train-dqn end to end: stages, run folders, exact resume after a kill, config errors."""
 
-import csv
 import os
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
-from safetensors.numpy import load_file
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from support.runs import last_weights as weights, log_rows as rows  # noqa: E402
 
 TINY = """\
 similarity: oracle
@@ -33,16 +33,6 @@ stages:
 
 def iosg(*args, **kw):
     return subprocess.run([sys.executable, "-m", "iosg_cli", *args], capture_output=True, text=True, **kw)
-
-
-def rows(run: Path) -> list[dict]:
-    with open(run / "log.csv", newline="") as handle:
-        return [{k: v for k, v in r.items() if k != "seconds"} for r in csv.DictReader(handle)]
-
-
-def weights(run: Path) -> dict:
-    last = (run / "checkpoints" / "last").read_text().strip()
-    return load_file(str(run / "checkpoints" / last / "dqn" / "model.safetensors"))
 
 
 @pytest.fixture(scope="module")

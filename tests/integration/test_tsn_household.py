@@ -2,6 +2,7 @@
 eval-tsn's family selection and worst objects, and eval-similarity's scene-level ranking."""
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -19,31 +20,22 @@ from iosg_cli.data.dataset import ObjectCrops
 from iosg_cli.perception.crops import Crop
 from iosg_cli.train.tsn import COLOUR_DROPS, LUMA, colour_neighbour_pick, drop_colour, mean_colours
 
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from support.objects import box_folder  # noqa: E402
+
 
 def iosg(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "iosg_cli", *args], capture_output=True, text=True, cwd=cwd)
 
 
-BOX_URDF = """<?xml version="1.0"?>
-<robot name="{name}"><link name="base_link">
-  <inertial><mass value="0.2"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>
-  <visual><geometry><box size="{x} {y} {z}"/></geometry><material name="m"><color rgba="0.9 0.2 0.1 1"/></material></visual>
-  <collision><geometry><box size="{x} {y} {z}"/></geometry></collision>
-</link></robot>
-"""
 
 
 @pytest.fixture
 def box_family(tmp_path):
     """A YCB-layout folder of seven boxes, one of them 0.40 m long."""
-    folder = tmp_path / "boxes"
     sizes = [(0.04, 0.05, 0.03), (0.06, 0.03, 0.03), (0.05, 0.05, 0.05), (0.07, 0.04, 0.02), (0.03, 0.03, 0.08),
              (0.05, 0.06, 0.04), (0.40, 0.05, 0.05)]
-    for k, (x, y, z) in enumerate(sizes):
-        sub = folder / f"{k:03d}_box"
-        sub.mkdir(parents=True)
-        (sub / "model.urdf").write_text(BOX_URDF.format(name=sub.name, x=x, y=y, z=z))
-    return folder
+    return box_folder(tmp_path / "boxes", sizes)
 
 
 def test_scanned_splits_are_exact_counts_stable_and_by_object():
