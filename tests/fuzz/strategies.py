@@ -166,41 +166,41 @@ def mutate(draw, tree, garbage, ops, raw_snippets: list[str]):
     """Apply one mutation to ``tree`` (a deep copy is changed); 'raw' / 'deep' put a placeholder string that
     ``with_raw`` replaces by text, their snippet appended to ``raw_snippets``."""
     paths = list(_nodes(tree))
-    op = draw(st.sampled_from(ops), label="op")
+    op = draw(st.sampled_from(ops))
     numbers = YAML_NUMBERS if ops is YAML_OPS else JSON_NUMBERS
     if op == "numbers":                 # each number of the document, with probability 1/4
         for p in [p for p in paths if _is_number(_get(tree, p))]:
-            if draw(st.integers(0, 3), label="pick") == 0:
-                tree = _set(tree, p, draw(numbers, label="number"))
+            if draw(st.integers(0, 3)) == 0:
+                tree = _set(tree, p, draw(numbers))
         return tree
     if op in ("number", "string"):      # aimed at the document's numbers / strings (any node if it has none)
         kind = _is_number if op == "number" else (lambda v: isinstance(v, str))
         paths = [p for p in paths if kind(_get(tree, p))] or paths
-    path = draw(st.sampled_from(paths), label="path")
+    path = draw(st.sampled_from(paths))
     node = _get(tree, path)
     if op == "number":
-        return _set(tree, path, draw(numbers, label="number"))
+        return _set(tree, path, draw(numbers))
     if op == "string":
-        return _set(tree, path, draw(STRINGS, label="string"))
+        return _set(tree, path, draw(STRINGS))
     if op == "replace":
-        return _set(tree, path, draw(garbage, label="value"))
+        return _set(tree, path, draw(garbage))
     if op == "delete":
         if not path:
-            return draw(garbage, label="value")
+            return draw(garbage)
         parent = _get(tree, path[:-1])
         del parent[path[-1]]
         return tree
     if op == "unknown-key":
         target = node if isinstance(node, dict) else _get(tree, path[:-1]) if path else None
         if isinstance(target, dict):
-            target[draw(KEYS, label="key")] = draw(garbage)
+            target[draw(KEYS)] = draw(garbage)
             return tree
-        return _set(tree, path, {draw(st.sampled_from(NEAR_MISS_KEYS), label="key"): node})
+        return _set(tree, path, {draw(st.sampled_from(NEAR_MISS_KEYS)): node})
     if op == "wrap":
-        wrapped = [node] if draw(st.booleans(), label="as list") else {"value": node}
+        wrapped = [node] if draw(st.booleans()) else {"value": node}
         return _set(tree, path, wrapped)
     if op == "alias":           # the same object at two places: dumped as an anchor and an alias
-        other = _get(tree, draw(st.sampled_from(paths), label="other"))
+        other = _get(tree, draw(st.sampled_from(paths)))
         if other is tree or path == ():
             return tree
         return _set(tree, path, other)
@@ -208,20 +208,20 @@ def mutate(draw, tree, garbage, ops, raw_snippets: list[str]):
         if isinstance(node, list):
             node.append(node)
         elif isinstance(node, dict):
-            node[draw(st.sampled_from(NEAR_MISS_KEYS), label="key")] = node
+            node[draw(st.sampled_from(NEAR_MISS_KEYS))] = node
         return tree
     if op == "bomb":
-        width = draw(st.integers(2, 9), label="width")
-        levels = draw(st.integers(1, 6), label="levels")
+        width = draw(st.integers(2, 9))
+        levels = draw(st.integers(1, 6))
         while width ** levels > 60000:
             levels -= 1
         return _set(tree, path, bomb_value(width, levels))
     placeholder = f"__FUZZ_RAW_{len(raw_snippets)}__"
     if op == "deep":
-        raw_snippets.append(nested_text(draw(st.sampled_from((60, 400, 1200)), label="depth"),
-                                        draw(st.sampled_from(("flow-list", "flow-map", "open")), label="nesting")))
+        raw_snippets.append(nested_text(draw(st.sampled_from((60, 400, 1200))),
+                                        draw(st.sampled_from(("flow-list", "flow-map", "open")))))
     else:
-        raw_snippets.append(draw(st.sampled_from(RAW_YAML if ops is YAML_OPS else RAW_JSON), label="raw"))
+        raw_snippets.append(draw(st.sampled_from(RAW_YAML if ops is YAML_OPS else RAW_JSON)))
     return _set(tree, path, placeholder)
 
 
@@ -239,28 +239,28 @@ def dump_yaml(data, flow) -> str:
 @st.composite
 def mutated_yaml_text(draw, valid, max_mutations: int = 3):
     """A valid document from ``valid``, mutated 0 to ``max_mutations`` times, as YAML text."""
-    tree = copy.deepcopy(draw(valid, label="valid"))
+    tree = copy.deepcopy(draw(valid))
     raw: list[str] = []
-    for _ in range(draw(mutation_counts(max_mutations), label="mutations")):
+    for _ in range(draw(mutation_counts(max_mutations))):
         tree = mutate(draw, tree, YAML_GARBAGE, YAML_OPS, raw)
-    text = dump_yaml(tree, draw(st.sampled_from((False, None, True)), label="flow"))
+    text = dump_yaml(tree, draw(st.sampled_from((False, None, True))))
     return with_raw(text, raw, quoted=False)
 
 
 @st.composite
 def mutated_json_text(draw, valid, max_mutations: int = 3):
-    tree = copy.deepcopy(draw(valid, label="valid"))
+    tree = copy.deepcopy(draw(valid))
     raw: list[str] = []
-    for _ in range(draw(mutation_counts(max_mutations), label="mutations")):
+    for _ in range(draw(mutation_counts(max_mutations))):
         tree = mutate(draw, tree, JSON_GARBAGE, JSON_OPS, raw)
-    text = json.dumps(tree, indent=draw(st.sampled_from((None, 2)), label="indent"))
+    text = json.dumps(tree, indent=draw(st.sampled_from((None, 2))))
     return with_raw(text, raw, quoted=True)
 
 
 @st.composite
 def encoded(draw, text):
     """The text as bytes: mostly UTF-8; sometimes another encoding, a BOM, cut, or with stray bytes."""
-    how = draw(st.sampled_from(("utf-8",) * 14 + ("bom", "latin-1", "utf-16", "cut", "stray", "crlf")), label="encoding")
+    how = draw(st.sampled_from(("utf-8",) * 14 + ("bom", "latin-1", "utf-16", "cut", "stray", "crlf")))
     data = text.encode("utf-8")
     if how == "bom":
         return b"\xef\xbb\xbf" + data
@@ -269,10 +269,10 @@ def encoded(draw, text):
     if how == "utf-16":
         return text.encode("utf-16")
     if how == "cut":
-        return data[:draw(st.integers(0, max(0, len(data))), label="cut at")]
+        return data[:draw(st.integers(0, max(0, len(data))))]
     if how == "stray":
-        at = draw(st.integers(0, len(data)), label="at")
-        return data[:at] + draw(st.binary(min_size=1, max_size=4), label="bytes") + data[at:]
+        at = draw(st.integers(0, len(data)))
+        return data[:at] + draw(st.binary(min_size=1, max_size=4)) + data[at:]
     if how == "crlf":
         return data.replace(b"\n", b"\r\n")
     return data
@@ -412,25 +412,25 @@ def valid_case_lines(draw):
 
 @st.composite
 def case_texts(draw, max_mutations: int = 3):
-    lines = copy.deepcopy(draw(valid_case_lines(), label="valid"))
+    lines = copy.deepcopy(draw(valid_case_lines()))
     extra: list[str] = []       # whole lines (comments, junk) mixed in
-    for _ in range(draw(mutation_counts(max_mutations), label="mutations")):
+    for _ in range(draw(mutation_counts(max_mutations))):
         op = draw(st.sampled_from(("token", "token", "token", "mesh", "drop", "add", "line", "duplicate", "junk",
-                                   "other-format")), label="op")
-        j = draw(st.integers(0, len(lines) - 1), label="line") if lines else 0
+                                   "other-format")))
+        j = draw(st.integers(0, len(lines) - 1)) if lines else 0
         if not lines:
             lines.append(draw(gti_lines("red")))
             continue
         if op == "token":
-            k = draw(st.integers(0, len(lines[j]) - 1), label="column")
-            lines[j][k] = draw(st.one_of(st.sampled_from(GTI_TOKENS), st.text(min_size=1, max_size=6)), label="token")
+            k = draw(st.integers(0, len(lines[j]) - 1))
+            lines[j][k] = draw(st.one_of(st.sampled_from(GTI_TOKENS), st.text(min_size=1, max_size=6)))
         elif op == "mesh":
             k = 1 if len(lines[j]) == 8 else 0
             lines[j][k] = draw(st.sampled_from(DEGENERATE_MESHES + ("sub/../0.obj", "../outside.obj", "9.obj")))
         elif op == "drop" and len(lines[j]) > 1:
-            del lines[j][draw(st.integers(0, len(lines[j]) - 1), label="column")]
+            del lines[j][draw(st.integers(0, len(lines[j]) - 1))]
         elif op == "add":
-            lines[j].insert(draw(st.integers(0, len(lines[j])), label="column"), draw(st.sampled_from(GTI_TOKENS)))
+            lines[j].insert(draw(st.integers(0, len(lines[j]))), draw(st.sampled_from(GTI_TOKENS)))
         elif op == "line":
             del lines[j]
         elif op == "duplicate":
@@ -439,11 +439,11 @@ def case_texts(draw, max_mutations: int = 3):
             extra.append(draw(st.one_of(st.sampled_from(("# comment", "", "   ", "#", "\t#x")), st.text(max_size=20))))
         elif op == "other-format":
             lines[j] = draw(vpg_lines()) if len(lines[j]) == 8 else draw(gti_lines("red"))
-    sep = draw(st.sampled_from((" ",) * 10 + SEPARATORS), label="separator")
-    newline = draw(st.sampled_from(NEWLINES[:2] * 4 + NEWLINES[2:]), label="newline")
+    sep = draw(st.sampled_from((" ",) * 10 + SEPARATORS))
+    newline = draw(st.sampled_from(NEWLINES[:2] * 4 + NEWLINES[2:]))
     rows = [sep.join(tokens) for tokens in lines]
     for text in extra:
-        rows.insert(draw(st.integers(0, len(rows)), label="at"), text)
+        rows.insert(draw(st.integers(0, len(rows))), text)
     return newline.join(rows) + newline
 
 
