@@ -83,6 +83,8 @@ def main() -> None:
     ap.add_argument("--count", type=int, default=10)
     ap.add_argument("--seed", type=int, default=100)
     ap.add_argument("--frame-seed", type=int, default=100, help="turn the generated mesh files (-1: leave them)")
+    ap.add_argument("--task", default=None, help="the --cases' task when their names say none (generated cases: "
+                                                 "coordination)")
     ap.add_argument("--trials", type=int, default=3)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default="benchmarks/results/gti_oracle.json")
@@ -105,9 +107,11 @@ def main() -> None:
                                 frame_seed=None if args.frame_seed < 0 else args.frame_seed)
         scenes_dir = tmp / "scenes"
         case_files = sorted(Path(cases).glob("*.txt"))
+        task = ["--task", args.task or "coordination"] if args.task or args.cases is None else []
         start = time.perf_counter()
         res = subprocess.run([sys.executable, "-m", "iosg_cli", "scenes", "import-gti", str(cases), "--mesh-dir",
-                              str(mesh_dir), "--out", str(scenes_dir), "--no-settle"], capture_output=True, text=True)
+                              str(mesh_dir), "--out", str(scenes_dir), "--no-settle", *task],
+                             capture_output=True, text=True)
         import_s = time.perf_counter() - start
         if res.returncode != 0:
             sys.exit(res.stderr)

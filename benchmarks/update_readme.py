@@ -63,6 +63,20 @@ def table() -> str:
         rows.append(f"| heuristic oracle on GTI-format coordination cases via `import-gti` ({gti['source']}) | "
                     f"{100 * o['success_rate']:.1f} % success, {o['mean_motions']:.2f} motions ({o['trials']} trials) "
                     f"| >= 90 % within 5 motions | 2 CPU cores |")
+    settle = _load("settle.json")
+    if settle:
+        what = {"mesh": "mesh file", "shape": "project block", "imported": "mesh file turned, GTI cases imported"}
+        for form, f in settle["forms"].items():
+            w = f["worst_at"]
+            rows.append(f"| settling a packed 3 x 3 grid of {' x '.join(f'{100 * s:.2f}' for s in settle['block_m'])} "
+                        f"cm blocks, overlaps {settle['overlaps_mm'][0]:g}-{settle['overlaps_mm'][-1]:g} mm in "
+                        f"{settle['overlaps_mm'][1]:g} mm steps x {settle['orientations']} orientations "
+                        f"({what.get(form, form)}) | {f['within_limit']} of {f['settles']} with every block within "
+                        f"{settle['limit_mm']:g} mm of where placed; farthest {f['worst_placed_mm']:.2f} mm "
+                        f"({w['orientation']}, {w['overlap_mm']:.2f} mm overlap), {f['worst_dynamics_mm']:.2f} mm "
+                        f"after the separation, peak speed {f['worst_peak_speed_m_s']:.3f} m/s; "
+                        f"{f['settle_s_mean']:.2f} s per settle | every block within {settle['limit_mm']:g} mm | "
+                        f"{settle['machine']['cpus']} CPU cores |")
     shipped = _load("shipped_heuristic.json")
     if shipped:
         for task, s in shipped["by_task"].items():

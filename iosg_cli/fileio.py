@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import errno
 import json
+import math
 import os
 import shutil
 import tempfile
@@ -105,16 +106,46 @@ def _json_default_as_text(value: Any):
         return f"<{type(value).__name__}: {value!r}>"
 
 
+def finite_json(value: Any, _path: set | None = None) -> Any:
+    """``value`` with every non-finite number (NaN, infinities; numpy's too) made None, numpy values and paths made
+    plain; anything else is left for the encoder. A circular reference raises ValueError, as json's does."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, np.ndarray):
+        return finite_json(value.tolist())
+    if isinstance(value, np.generic):
+        return finite_json(value.item())
+    if isinstance(value, Path):
+        return str(value)
+    if not isinstance(value, (dict, list, tuple)):
+        return value
+    path = set() if _path is None else _path
+    if id(value) in path:
+        raise ValueError("Circular reference detected")
+    path.add(id(value))
+    try:
+        if isinstance(value, dict):
+            return {k: finite_json(v, path) for k, v in value.items()}
+        return [finite_json(v, path) for v in value]
+    finally:
+        path.discard(id(value))
+
+
 def json_text(payload: Any, unknown_as_text: bool = False, compact: bool = False) -> str:
     """``payload`` as indented JSON, or as one line with ``compact`` (numpy values and paths included).
 
-    A value JSON cannot express raises TypeError (ValueError for a circular reference), or with
+    The text is strict JSON: a non-finite number (an undefined metric, NaN) is written as null, never as a bare
+    NaN or Infinity. A value JSON cannot express raises TypeError (ValueError for a circular reference), or with
     ``unknown_as_text`` is written as the text ``<type: repr>``.
     """
-    default = _json_default_as_text if unknown_as_text else _json_default
+    plain = _json_default_as_text if unknown_as_text else _json_default
+
+    def default(value):
+        return finite_json(plain(value))
+
     if compact:
-        return json.dumps(payload, separators=(",", ":"), default=default) + "\n"
-    return json.dumps(payload, indent=2, default=default) + "\n"
+        return json.dumps(finite_json(payload), separators=(",", ":"), default=default, allow_nan=False) + "\n"
+    return json.dumps(finite_json(payload), indent=2, default=default, allow_nan=False) + "\n"
 
 
 def atomic_write_json(path: str | Path, payload: Any) -> Path:

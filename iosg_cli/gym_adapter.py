@@ -27,9 +27,23 @@ from iosg_cli.types import DEFAULT_NUM_ROTATIONS, Action, Primitive
 ENV_ID = "iosg/Tabletop-v0"
 PRIMITIVES = (Primitive.PUSH, Primitive.GRASP)      # action[0]: 0 push, 1 grasp
 RENDER_MODES = ("rgb_array",)
+REFERENCE_SIZES = (16, 1024)   # the reference picture's side in pixels (as a scene's reference.size)
 RESET_TRIES = 5          # fresh draws before reset gives up on a scene that does not load or starts solved
 class ActionError(IosgError, ValueError):
     """An action outside the action space."""
+
+
+class ArgumentError(IosgError, ValueError):
+    """An argument of ``make`` / ``reset`` of the wrong type or out of range (a ValueError: gymnasium.make
+    rewrites the message of a TypeError from the constructor)."""
+
+
+class ClosedError(IosgError, gymnasium.error.ClosedEnvironmentError):
+    """``reset`` or ``step`` after ``close``."""
+
+
+class ResetNeededError(IosgError, gymnasium.error.ResetNeeded):
+    """``step`` before ``reset``, or after the episode ended."""
 
 
 # ---------------------------------------------------------------------------- scenes
@@ -39,7 +53,15 @@ def resolve_scenes(scenes) -> list:
     from iosg_cli.scene.schema import Scene
     from iosg_cli.scene.shipped import scene_files
 
-    items = [scenes] if isinstance(scenes, (str, Path, Scene)) else list(scenes or [])
+    fix = "give a shipped group name such as 'coordination', scene files or folders, Scene objects, or a list of them"
+    if isinstance(scenes, (str, Path, Scene)):
+        items = [scenes]
+    else:
+        try:
+            items = list(scenes) if scenes is not None else []
+        except TypeError:
+            raise ArgumentError(f"scenes must be a name, a path, a Scene or a list of them, not "
+                                f"{type(scenes).__name__} {scenes!r}", source="scenes", fix=fix) from None
     found = []
     for item in items:
         if isinstance(item, Scene):
@@ -47,13 +69,25 @@ def resolve_scenes(scenes) -> list:
         elif isinstance(item, (str, Path)):
             found.extend(load_scene(f) for f in scene_files([str(item)]))
         else:
-            raise IosgError(f"cannot use {type(item).__name__} {item!r} as a scene", source="scenes",
-                            fix="give a shipped group name such as 'coordination', scene files or folders, "
-                                "Scene objects, or a list of them")
+            raise ArgumentError(f"cannot use {type(item).__name__} {item!r} as a scene", source="scenes", fix=fix)
     if not found:
         raise IosgError("no scenes given", source="scenes",
                         fix="give a shipped group name such as 'coordination', scene files or folders")
     return found
+
+
+def _reference_size(value, default: int) -> int:
+    """The reference picture's side: ``value`` if a whole number in ``REFERENCE_SIZES``, ``default`` for None."""
+    if value is None:
+        return int(default)
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ArgumentError(f"reference_size must be a whole number of pixels, not {value!r}",
+                            source="reference_size", fix="give e.g. reference_size=64, or None for the scene's")
+    if not REFERENCE_SIZES[0] <= value <= REFERENCE_SIZES[1]:
+        raise ArgumentError(f"reference_size must be from {REFERENCE_SIZES[0]} to {REFERENCE_SIZES[1]} pixels, "
+                            f"not {value}", source="reference_size",
+                            fix="give e.g. reference_size=64, or None for the scene's")
+    return int(value)
 
 
 def _scene_label(scene) -> str:
@@ -104,7 +138,7 @@ class TabletopGymEnv(gymnasium.Env):
                                 fix="give scenes whose workspaces have the same size and resolution")
         self.render_mode = render_mode
         self.num_rotations = num_rotations
-        self.reference_size = int(reference_size or self.scenes[0].reference.size)
+        self.reference_size = _reference_size(reference_size, self.scenes[0].reference.size)
         self.similarity = similarity
         self._perceive = make_perceiver(similarity, segmenter, model)
         rows, cols = first.shape
@@ -120,6 +154,7 @@ class TabletopGymEnv(gymnasium.Env):
         from iosg_cli.sim.env import TabletopEnv
 
         self.sim = TabletopEnv(sim_config)
+        self._closed = False
         self.push_length = float(self.sim.config.primitives.push_length)
         self._scene = None
         self._task = None
@@ -129,6 +164,11 @@ class TabletopGymEnv(gymnasium.Env):
 
     # ------------------------------------------------------------ gymnasium API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        self._check_open("reset")
+        if options is not None and not isinstance(options, dict):
+            raise ArgumentError(f"options must be a dict, not {type(options).__name__} {options!r}",
+                                source="reset", field="options",
+                                fix="give options={'scene': index or name}, or leave options out")
         super().reset(seed=seed)
         chosen = self._pick(options or {})
         problems = []
@@ -152,11 +192,12 @@ class TabletopGymEnv(gymnasium.Env):
                                         "motion_limit": state.limit, "motions": 0}
 
     def step(self, action):
+        self._check_open("step")
         act = self.to_action(action)
         if self._state is None:
-            raise IosgError("step() before reset()", source="step", fix="call reset() first")
+            raise ResetNeededError("step() before reset()", source="step", fix="call reset() first")
         if self._state.done:
-            raise IosgError("the episode has ended", source="step", fix="call reset() to start the next one")
+            raise ResetNeededError("the episode has ended", source="step", fix="call reset() to start the next one")
         truth_before, depth_before = self._truth, self._obs.heightmaps.depth
         result = self.sim.step(act)
         obs, truth = self._look()
@@ -176,19 +217,32 @@ class TabletopGymEnv(gymnasium.Env):
         return np.array(self._obs.rgb, dtype=np.uint8, copy=True)
 
     def close(self):
+        """Disconnect the simulator; closing again does nothing, and reset / step then raise ``ClosedError``."""
         self.sim.close()
+        self._closed = True
         super().close()
+
+    def _check_open(self, call: str) -> None:
+        if self._closed:
+            raise ClosedError(f"{call}() after close()", source=call,
+                              fix="make a new environment (gymnasium.make('iosg/Tabletop-v0', ...)); a closed one "
+                                  "has no simulator")
 
     # ------------------------------------------------------------ helpers
     def to_action(self, action) -> Action:
         """An action of the space as ``iosg_cli.types.Action``; anything else raises ``ActionError``."""
         arr = np.asarray(action)
+        names = ("primitive", "r", "i", "j")
+        if arr.shape == (4,) and np.issubdtype(arr.dtype, np.floating) and not np.all(np.isfinite(arr)):
+            k = int(np.flatnonzero(~np.isfinite(arr))[0])
+            raise ActionError(f"{names[k]} = {arr[k]} is not a finite number (in {action!r})", source="action",
+                              field=names[k],
+                              fix="give an element of env.action_space, e.g. env.action_space.sample()")
         if arr.shape != (4,) or not (np.issubdtype(arr.dtype, np.integer)
                                      or (np.issubdtype(arr.dtype, np.floating) and np.all(arr == np.round(arr)))):
             raise ActionError(f"expected 4 whole numbers (primitive, r, i, j), got {action!r}", source="action",
                               fix="give an element of env.action_space, e.g. env.action_space.sample()")
-        names = ("primitive", "r", "i", "j")
-        for name, value, n in zip(names, arr.astype(np.int64), self.action_space.nvec):
+        for name, value, n in zip(names, arr.tolist(), self.action_space.nvec):
             if not 0 <= value < n:
                 raise ActionError(f"{name} = {int(value)} is outside [0, {int(n) - 1}]", source="action", field=name,
                                   fix="give an element of env.action_space (primitive 0 push / 1 grasp, "
@@ -255,4 +309,4 @@ def register() -> None:
 register()
 
 __all__ = ["TabletopGymEnv", "label_reward", "target_moved", "visible_target", "resolve_scenes", "register",
-           "ActionError", "ENV_ID"]
+           "ActionError", "ArgumentError", "ClosedError", "ResetNeededError", "ENV_ID"]

@@ -78,7 +78,12 @@ def eval_roc_command(
     data: Optional[Path] = typer.Option(None, "--data", help="Training run folder whose recorded grasps are scored."),
     scores: Optional[Path] = typer.Option(None, "--scores", help=".npz or JSON with 'scores' and 'labels' instead."),
     model: Optional[str] = typer.Option(None, "--model", help="Coordinator checkpoint, run folder or zoo:NAME "
-                                                              "(with --data)."),
+                                                              "(with --data); of a bundle (a train-dqn run or "
+                                                              "checkpoint, zoo:coordination-default) the --variant "
+                                                              "coordinator."),
+    variant: Optional[str] = typer.Option(None, "--variant", help="Which coordinator: iosg (f_a, a bundle's "
+                                                                  "coordinator/; the default) or gti "
+                                                                  "(gti-coordinator/)."),
     out: Path = typer.Option(..., "--out", help="PNG: ROC curve beside the score / label scatter."),
     json_out: Optional[Path] = typer.Option(None, "--json", help="Also write the numbers as JSON."),
     min_grasps: int = typer.Option(1000, "--min-grasps", min=2, help="Fewest grasps to choose tau from."),
@@ -86,8 +91,10 @@ def eval_roc_command(
 ):
     """ROC analysis of a coordinator on recorded grasps: AUC and Youden's tau (grasp iff p_c >= tau), one PNG."""
     from iosg_cli.errors import IosgError
+    from iosg_cli.evaluation.inputs import model_inputs
     from iosg_cli.evaluation.roc import roc_analysis, roc_figure
     from iosg_cli.fileio import atomic_write_json, check_output_file, refuse_input_as_output
+    from iosg_cli.models.bundle import VARIANTS
 
     if (data is None) == (scores is None):
         raise IosgError("give exactly one of --data and --scores", source="eval-roc options",
@@ -96,8 +103,15 @@ def eval_roc_command(
         raise IosgError("--model is used with --data only", source="--model", fix="drop --model, or use --data")
     if data is not None and model is None:
         raise IosgError("--data needs the coordinator to score with", source="--model",
-                        fix="add --model CKPT (a coordinator checkpoint such as OUT/coordinator from train-classifiers)")
-    inputs = [data, scores] + ([Path(model)] if model and not model.startswith("zoo:") else [])
+                        fix="add --model CKPT (a coordinator checkpoint such as OUT/coordinator from "
+                            "train-classifiers, a train-dqn run folder or zoo:coordination-default)")
+    if variant is not None and variant not in VARIANTS:
+        raise IosgError(f"unknown coordinator variant {variant!r}", source="--variant",
+                        fix=f"use one of: {', '.join(VARIANTS)}")
+    if variant is not None and model is None:
+        raise IosgError("--variant picks the coordinator of --model", source="--variant",
+                        fix="add --data RUN --model CKPT, or drop --variant")
+    inputs = [data, scores] + (model_inputs(model) if model else [])
     for path, option in ((out, "--out"), (json_out, "--json")):
         if path is not None:
             refuse_input_as_output(path, inputs, option)
@@ -105,7 +119,7 @@ def eval_roc_command(
     if json_out is not None and json_out.expanduser().resolve() == out.expanduser().resolve():
         raise IosgError("--json and --out name the same file", source="--json", fix="give two different paths")
     result = roc_analysis(data=data, scores=scores, model=model, up_to_iteration=up_to_iteration,
-                          min_grasps=min_grasps)
+                          min_grasps=min_grasps, variant=variant)
     summary, model_tau, variant = result["summary"], result["model_tau"], result["variant"]
     roc_figure(result["values"], result["labels"], out, tau=model_tau, title=variant or "", source=result["source"])
     table = Table(title=f"ROC of grasp confidence on {summary['grasps']} grasps (grasp iff p_c >= tau)")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import asdict
 from pathlib import Path
 from typing import List, Optional
 
@@ -24,9 +25,10 @@ def gen_data_command(
                                                       "as family 'ycb' (train / val / test by object) with plain "
                                                       "twins 'ycb-plain' (test twins: split 'untextured')."),
     only_objects: bool = typer.Option(False, "--only-objects", help="Render only the --objects folders."),
-    views: int = typer.Option(10, "--views", min=1, help="Clutter views per object."),
-    refs: int = typer.Option(3, "--refs", min=1, help="Reference images per object."),
-    crop_size: int = typer.Option(32, "--crop-size", min=16, max=256),
+    views: Optional[int] = typer.Option(None, "--views", min=1, help="Clutter views per object (default 10). A "
+                                                                     "rerun into a dataset keeps its settings."),
+    refs: Optional[int] = typer.Option(None, "--refs", min=1, help="Reference images per object (default 3)."),
+    crop_size: Optional[int] = typer.Option(None, "--crop-size", min=16, max=256, help="Default 32."),
     random_urdfs: int = typer.Option(150, "--random-urdfs", min=0, help="pybullet_data random_urdfs in the known families."),
     patched: int = typer.Option(150, "--patched", min=0, help="random_urdfs with random patch textures (known)."),
     novel: int = typer.Option(80, "--novel", min=0, help="random_urdfs with noise textures (the novel split)."),
@@ -36,13 +38,13 @@ def gen_data_command(
                                                            "(pip install 'iosg[ray]'); the same files either way."),
     ray_address: Optional[str] = typer.Option(None, "--ray-address", help="Ray cluster to join ('auto', HOST:PORT); "
                                                                           "default: start a local Ray instance."),
-    seed: int = typer.Option(0, "--seed"),
+    seed: Optional[int] = typer.Option(None, "--seed", help="Default 0."),
 ):
     """Render segment crops and reference images of every object; splits by object; resumable."""
     from collections import Counter
 
     from iosg_cli.data.catalog import builtin_catalog, scanned_catalog, user_catalog
-    from iosg_cli.data.gendata import GenDataConfig, generate
+    from iosg_cli.data.gendata import GenDataConfig, check_dataset_folder, dataset_recipe, generate
     from iosg_cli.fileio import check_output_dir
 
     from iosg_cli.parallel.executor import ExecutorConfig
@@ -57,7 +59,11 @@ def gen_data_command(
         catalog += user_catalog(folder, objects_split, untextured=untextured)
     if limit:
         catalog = catalog[:limit]
-    cfg = GenDataConfig(views_per_object=views, refs_per_object=refs, crop_size=crop_size, seed=seed)
+    defaults = asdict(GenDataConfig())
+    saved = {k: v for k, v in (dataset_recipe(out) or {}).items() if k in defaults}   # a rerun keeps the dataset's
+    given = {"views_per_object": views, "refs_per_object": refs, "crop_size": crop_size, "seed": seed}
+    cfg = GenDataConfig(**{**defaults, **saved, **{k: v for k, v in given.items() if v is not None}})
+    check_dataset_folder(out, cfg)                  # a foreign folder, other settings: said before rendering
     with progress_bar() as bar:
         task = bar.add_task(f"rendering {len(catalog)} objects", total=len(catalog))
         index = generate(out, catalog, cfg, workers, progress=lambda e: bar.advance(task), executor=executor)

@@ -39,7 +39,7 @@ def train_dqn_command(
     from dataclasses import replace
 
     from iosg_cli.models.device import check_device
-    from iosg_cli.train.dqn import WINDOW, prepare_run, train_dqn
+    from iosg_cli.train.dqn import WINDOW, claimed_run, train_dqn
     from iosg_cli.errors import IosgError
     from iosg_cli.fileio import check_output_dir
     from iosg_cli.train.dqn_config import check_config, load_config, with_oracle_warm_start
@@ -60,9 +60,8 @@ def train_dqn_command(
         check_config(cfg, "--similarity")
     if warm_start:
         cfg = with_oracle_warm_start(cfg, warm_start_iterations)
-    cfg, seed = prepare_run(run, cfg, seed, config_given=config is not None or similarity is not None
-                            or warm_start is not None)
-    with progress_bar() as bar:
+    given = config is not None or similarity is not None or warm_start is not None
+    with claimed_run(run, cfg, seed, config_given=given) as (cfg, seed), progress_bar() as bar:
         task = bar.add_task("training DQN", total=cfg.total_iterations)
 
         def show(rec, trainer):

@@ -53,7 +53,7 @@ def eval_command(
                                                            "folder or zoo:NAME. Default: zoo:coordination-default."),
     similarity_model: Optional[str] = typer.Option(None, "--similarity-model",
                                                    help="Checkpoint for --similarity tsn: a folder or zoo:NAME."),
-    tau: Optional[float] = typer.Option(None, "--tau", help="Grasp threshold of a coordinator policy "
+    tau: Optional[float] = typer.Option(None, "--tau", help="Grasp threshold of a coordinator policy, in [0, 1] "
                                                             "(default: the one its checkpoint was given by ROC)."),
     device: str = typer.Option("cpu", "--device", help="cpu, or cuda for learned policies when torch sees a GPU."),
     avoid_failed: bool = typer.Option(True, "--avoid-failed/--repeat-failed",
@@ -70,7 +70,9 @@ def eval_command(
     from iosg_cli.fileio import check_output_file, refuse_input_as_output
     from iosg_cli.parallel.executor import ExecutorConfig
     from iosg_cli.policy import POLICIES
+    from iosg_cli.policy.coordinator import check_tau
 
+    check_tau(tau, "--tau")
     ExecutorConfig(backend, workers, ray_address).validate()     # before anything is read or made
 
     factory = POLICIES.get(policy)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 from pathlib import Path
 from typing import List, Optional
 
@@ -72,14 +73,15 @@ def run_real_command(
 ):
     """Search for the target and grasp it with a real arm and RGB-D camera, through the same loop as iosg eval."""
     from iosg_cli.errors import IosgError
-    from iosg_cli.fileio import atomic_write_json, check_output_file, refuse_input_as_output
+    from iosg_cli.fileio import check_output_file, refuse_input_as_output
+    from iosg_cli.policy.coordinator import check_tau
     from iosg_cli.real.drivers import DriverContext, OperatorStop, parse_options
-    from iosg_cli.real.record import RunRecorder, check_record_folder
-    from iosg_cli.real.run import RunConfig, load_reference, run_real
-    from iosg_cli.real.setup import (check_real_perception, close_drivers, open_camera, open_robot, policy_options,
-                                     resolve_calibration)
+    from iosg_cli.real.record import check_record_folder
+    from iosg_cli.real.run import RunConfig, SignalInterrupt, load_reference, stop_signals_interrupt
+    from iosg_cli.real.setup import check_real_perception, policy_options, resolve_calibration
 
     cam_opts, rob_opts = parse_options(camera_opt, "--camera-opt"), parse_options(robot_opt, "--robot-opt")
+    check_tau(tau, "--tau")
     options = policy_options(policy, model, tau, device, avoid_failed)
     similarity = similarity or "tsn"            # S decides whether a held object is the target, for every policy
     check_real_perception(segmenter, similarity)
@@ -102,24 +104,62 @@ def run_real_command(
                         fix="give --reference IMAGE (a photo of the target; only the sim camera has its own)")
     context = DriverContext(calibration=cal, say=lambda text: console.print(escape(text), highlight=False),
                             ask=_ask if console.is_terminal else None)
-    cam = open_camera(camera, cam_opts, context)
-    rob = None
+    settings = {"policy": policy, "policy_options": options, "camera": camera, "camera_options": cam_opts,
+                "robot": robot, "robot_options": rob_opts, "similarity": similarity, "segmenter": segmenter,
+                "similarity_model": similarity_model, "max_motions": max_motions, "seed": seed,
+                "calibration": str(calibration or cal.source), "reference": str(reference or "<sim scene>")}
+    config = RunConfig(policy, options, similarity, segmenter, similarity_model, max_motions, seed)
+    with stop_signals_interrupt():                  # SIGTERM and SIGHUP stop the robot as Ctrl-C does
+        try:
+            cam, rob, view, recorder = _open_drivers(camera, cam_opts, robot, rob_opts, context, view, record,
+                                                     settings)
+            result = _drive(cam, rob, cal, view, config, recorder, confirm)
+            _report(result, out, record, {"camera": camera, "robot": robot, "policy": policy})
+        except KeyboardInterrupt as exc:
+            name = signal.Signals(exc.signum).name if isinstance(exc, SignalInterrupt) else "Ctrl-C"
+            err_console.print(f"[red]interrupted[/] by {name}: the robot was told to stop" +
+                              (f"; the record under {escape(str(record))} holds the motions so far" if record else ""),
+                              highlight=False)
+            raise typer.Exit(128 + exc.signum if isinstance(exc, SignalInterrupt) else 130)
+        except OperatorStop as exc:
+            err_console.print(f"[yellow]stopped[/]: {escape(str(exc))}", highlight=False)
+            raise typer.Exit(1)
+
+
+def _report(result, out: Path | None, record: Path | None, names: dict) -> None:
+    """Say how the run ended; write the --out report."""
+    from iosg_cli.fileio import atomic_write_json
+
+    verdict = "[green]target grasped[/]" if result.success else f"[yellow]not grasped[/] ({escape(result.reason)})"
+    console.print(f"{verdict} after {result.motions} motion(s) in {result.seconds:.1f} s", highlight=False)
+    if out is not None:
+        atomic_write_json(out, {**names, **result.to_dict()})
+        console.print(f"wrote {escape(str(out))}", highlight=False)
+    if record is not None:
+        console.print(f"record: {escape(str(record))}", highlight=False)
+
+
+def _open_drivers(camera: str, cam_opts: dict, robot: str, rob_opts: dict, context, view, record, settings: dict):
+    """(camera, robot, reference view, recorder or None); whatever was opened is stopped and closed on failure."""
+    from iosg_cli.real.record import RunRecorder
+    from iosg_cli.real.setup import close_drivers, open_camera, open_robot
+
+    cam = rob = None
     try:
+        cam = open_camera(camera, cam_opts, context)
         rob = open_robot(robot, rob_opts, context)
         if view is None:
             view = cam.reference_view()
-        recorder = None
-        if record is not None:
-            recorder = RunRecorder(record, {"policy": policy, "policy_options": options, "camera": camera,
-                                            "camera_options": cam_opts, "robot": robot, "robot_options": rob_opts,
-                                            "similarity": similarity, "segmenter": segmenter,
-                                            "similarity_model": similarity_model, "max_motions": max_motions,
-                                            "seed": seed, "calibration": str(calibration or cal.source),
-                                            "reference": str(reference or "<sim scene>")})
+        recorder = RunRecorder(record, settings) if record is not None else None
     except BaseException:
         close_drivers(cam, rob)
         raise
-    config = RunConfig(policy, options, similarity, segmenter, similarity_model, max_motions, seed)
+    return cam, rob, view, recorder
+
+
+def _drive(cam, rob, cal, view, config, recorder, confirm: bool):
+    """``run_real`` with the motions shown as they go: a live table in a terminal, else one line per motion."""
+    from iosg_cli.real.run import run_real
 
     def ask_first(command) -> bool:
         from rich.prompt import Confirm
@@ -130,33 +170,15 @@ def run_real_command(
 
     table = step_table()
     live = console.is_terminal and not confirm and rob.name != "dry-run"    # prompts and prints need a plain console
-    try:
-        if live:
-            from rich.live import Live
+    if live:
+        from rich.live import Live
 
-            with Live(table, console=console, refresh_per_second=4):
-                result = run_real(cam, rob, cal, view, config, recorder=recorder,
-                                  on_step=lambda r: add_step_row(table, r))
-        else:
-            result = run_real(cam, rob, cal, view, config, recorder=recorder, confirm=ask_first if confirm else None,
-                              on_step=lambda r: (add_step_row(table, r), console.print(_row_line(r), highlight=False)))
-    except KeyboardInterrupt:
-        err_console.print("[red]interrupted[/]: the robot was told to stop" +
-                          (f"; the record under {escape(str(record))} holds the motions so far" if record else ""),
-                          highlight=False)
-        raise typer.Exit(130)
-    except OperatorStop as exc:
-        err_console.print(f"[yellow]stopped[/]: {escape(str(exc))}", highlight=False)
-        raise typer.Exit(1)
-    if not live:
-        console.print(table)
-    verdict = "[green]target grasped[/]" if result.success else f"[yellow]not grasped[/] ({escape(result.reason)})"
-    console.print(f"{verdict} after {result.motions} motion(s) in {result.seconds:.1f} s", highlight=False)
-    if out is not None:
-        atomic_write_json(out, {"camera": camera, "robot": robot, "policy": policy, **result.to_dict()})
-        console.print(f"wrote {escape(str(out))}", highlight=False)
-    if record is not None:
-        console.print(f"record: {escape(str(record))}", highlight=False)
+        with Live(table, console=console, refresh_per_second=4):
+            return run_real(cam, rob, cal, view, config, recorder=recorder, on_step=lambda r: add_step_row(table, r))
+    result = run_real(cam, rob, cal, view, config, recorder=recorder, confirm=ask_first if confirm else None,
+                      on_step=lambda r: (add_step_row(table, r), console.print(_row_line(r), highlight=False)))
+    console.print(table)
+    return result
 
 
 def _row_line(record: dict) -> str:

@@ -111,6 +111,8 @@ ROTATION (for --mesh-frame) is a signed axis permutation giving the shape frame'
 x,y,z in the file's axes, e.g. 'x,-z,y' (v' = (v_x, -v_z, v_y)), or 'identity'.
 With one case, --out is the scene file; with several cases (or a folder of .txt
 cases), --out is a folder that receives one CASE-NAME.yaml per case.
+Each case's task (its success rule) is the one its file name says
+(coordination-*.txt, exploration-*.txt); --task is needed for other names.
 """
 
 
@@ -118,7 +120,9 @@ cases), --out is a folder that receives one CASE-NAME.yaml per case.
 def import_gti(cases: List[Path] = typer.Argument(..., help="GTI / VPG test cases (.txt), or folders of them."),
                mesh_dir: Path = typer.Option(..., "--mesh-dir", help="Folder with the cases' mesh files."),
                out: Path = typer.Option(..., "--out", "-o", help="Scene YAML to write (a folder for several cases)."),
-               task: str = typer.Option("coordination", "--task", help="coordination, exploration or search-and-grasp."),
+               task: Optional[str] = typer.Option(None, "--task", help="coordination, exploration or search-and-grasp "
+                                                                        "(default: the task each case's file name "
+                                                                        "says, e.g. exploration-03.txt)."),
                target: Optional[str] = typer.Option(None, "--target", help="Target line number (or colour in GTI "
                                                                             "cases) when no single object is coloured; "
                                                                             "VPG cases need the line number."),
@@ -148,6 +152,9 @@ def import_gti(cases: List[Path] = typer.Argument(..., help="GTI / VPG test case
     with console.status(f"choosing mesh frames over {len(files)} case(s)"):
         result = import_gti_cases(parsed, mesh_dir, options, [o.parent for o in outputs])
     console.print(frames_table(result.frames))
+    note = ambiguity_note(result.frames, len(files))
+    if note:
+        console.print(note, highlight=False)
     if result.frames.inconsistencies:
         table = Table(title="still inconsistent with these mesh frames")
         for col in ("case", "problem"):
@@ -160,7 +167,9 @@ def import_gti(cases: List[Path] = typer.Argument(..., help="GTI / VPG test case
     write_scene_files(result.texts, outputs)     # all scenes passed the loader's checks in memory
     for path in outputs:
         loaded = load_scene(path)
-        console.print(f"wrote {path} ({len(loaded.objects)} objects, target {loaded.target().name}, task {task})")
+        how = " (from the file name)" if result.tasks_from_names else ""
+        console.print(f"wrote {path} ({len(loaded.objects)} objects, target {loaded.target().name}, "
+                      f"task {loaded.task}{how})")
         if settle:
             _settle_report(loaded)
 
@@ -174,6 +183,18 @@ def frames_table(frames) -> Table:
         table.add_row(choice.label, choice.rotation.name, str(choice.objects), choice.how,
                       " ".join(a.name for a in choice.alternatives) or "-")
     return table
+
+
+def ambiguity_note(frames, n_cases: int) -> str | None:
+    """What decides the frames of the recovered meshes that other rotations fit as well, or None."""
+    loose = sorted(c.label for c in frames.choices.values() if c.how == "recovered" and c.alternatives)
+    if not loose:
+        return None
+    which = escape(", ".join(loose[:5]) + (f" and {len(loose) - 5} more" if len(loose) > 5 else ""))
+    cases = "this case" if n_cases == 1 else f"these {n_cases} cases"
+    return (f"ambiguous: other rotations of {which} fit {cases} as well (the 'also fits' column). "
+            "Importing all the cases that use these meshes in one call (their folder) decides more frames "
+            "than one case at a time; or fix a rotation with --mesh-frame MESH=ROTATION.")
 
 
 def _settle_report(loaded) -> None:

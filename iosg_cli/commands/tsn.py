@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import asdict
 from pathlib import Path
 from typing import List
 
@@ -14,42 +15,58 @@ from iosg_cli.commands.ui import console, err_console, progress_bar
 
 def train_tsn_command(
     data: Path = typer.Option(..., "--data", help="Dataset folder from 'iosg gen-data'."),
-    run: Path = typer.Option(..., "--run", help="Run folder (checkpoints/<step>/, last); resumed if it exists."),
+    run: Path = typer.Option(..., "--run", help="Run folder (checkpoints/<step>/, last, run.json, training_curve.png); "
+                                                "resumed if it holds a checkpoint."),
     steps: int = typer.Option(3000, "--steps", min=1),
-    input_mode: str = typer.Option("crop-rgbd", "--input", help="crop-rgbd, rgbd or rgb."),
-    loss: str = typer.Option("both", "--loss", help="both (BCE + triplet), bce or triplet."),
-    arch: str = typer.Option("resnet18", "--arch", help="resnet18 or resnet50."),
-    width: int = typer.Option(16, "--width", min=4, help="Channels of the first stage."),
-    lr: float = typer.Option(5e-4, "--lr"),
-    objects_per_episode: int = typer.Option(16, "--objects-per-episode", min=2),
-    checkpoint_every: int = typer.Option(250, "--checkpoint-every", min=1),
-    colour_drop: float = typer.Option(0.3, "--colour-drop", min=0.0, max=1.0,
+    input_mode: str = typer.Option(None, "--input", help="crop-rgbd (default), rgbd or rgb. A resumed run keeps the "
+                                                         "settings it was started with unless given (the same)."),
+    loss: str = typer.Option(None, "--loss", help="both (default: BCE + triplet), bce or triplet."),
+    arch: str = typer.Option(None, "--arch", help="resnet18 (default) or resnet50."),
+    width: int = typer.Option(None, "--width", min=4, help="Channels of the first stage (default 16)."),
+    lr: float = typer.Option(None, "--lr", help="Adam's learning rate (default 0.0005)."),
+    objects_per_episode: int = typer.Option(None, "--objects-per-episode", min=2, help="Default 16."),
+    checkpoint_every: int = typer.Option(None, "--checkpoint-every", min=1, help="Default 250."),
+    colour_drop: float = typer.Option(None, "--colour-drop", min=0.0, max=1.0,
                                       help="Share of episodes whose crops all lose their colour (greyscale, one "
-                                           "hue rotation or one uniform colour), so shape has to decide."),
-    colour_neighbours: float = typer.Option(0.6, "--colour-neighbours", min=0.0, max=1.0,
+                                           "hue rotation or one uniform colour), so shape has to decide (default "
+                                           "0.3)."),
+    colour_neighbours: float = typer.Option(None, "--colour-neighbours", min=0.0, max=1.0,
                                             help="Share of episodes made of one object and the objects nearest "
-                                                 "it in mean colour (hard negatives: same colour, other shape)."),
+                                                 "it in mean colour (hard negatives: same colour, other shape; "
+                                                 "default 0.6)."),
     leave_out: List[str] = typer.Option([], "--leave-out", help="Object source kept out of training and validation "
                                                                 "(a family, e.g. 'ycb' drops ycb and ycb-plain); "
                                                                 "repeatable. For leave-one-source-out checks."),
-    seed: int = typer.Option(0, "--seed"),
+    seed: int = typer.Option(None, "--seed", help="Default 0."),
     threads: int = typer.Option(2, "--threads", min=1, max=256, help="CPU threads for torch."),
     fresh: bool = typer.Option(False, "--fresh", help="Ignore existing checkpoints in --run."),
 ):
     """Train a TSN on CPU (episodes of objects, BCE + batch-hard triplet, Adam), resuming exactly."""
     from iosg_cli.errors import IosgError
     from iosg_cli.fileio import check_output_dir
-    from iosg_cli.train.tsn import TSNTrainConfig, config_from_options, train_tsn
+    from iosg_cli.models.tsn import TSNConfig
+    from iosg_cli.train.tsn import TSNTrainConfig, check_run, config_from_options, resumed_settings, train_tsn
 
     check_output_dir(run, "--run")               # a file there, or above it: said before any training
+    saved = {**TSNConfig().to_dict(), **asdict(TSNTrainConfig()), **({} if fresh else resumed_settings(run))}
+
+    def kept(name: str, value):
+        """An option given, else what the resumed run was started with, else the default."""
+        return saved[name] if value is None or value == [] else value
+
     try:
-        model_cfg = config_from_options(input_mode=input_mode, loss=loss, arch=arch, width=width)
+        model_cfg = config_from_options(input_mode=kept("input_mode", input_mode), loss=kept("loss", loss),
+                                        arch=kept("arch", arch), width=kept("width", width))
     except ValueError as exc:
         raise IosgError(str(exc), source="train-tsn options", fix="see 'iosg train-tsn --help'") from None
-    cfg = TSNTrainConfig(steps=steps, lr=lr, objects_per_episode=objects_per_episode,
-                         checkpoint_every=checkpoint_every, val_every=checkpoint_every, seed=seed,
-                         colour_drop=colour_drop, colour_neighbours=colour_neighbours,
-                         leave_out=tuple(leave_out), threads=threads)
+    every = kept("checkpoint_every", checkpoint_every)
+    cfg = TSNTrainConfig(steps=steps, lr=kept("lr", lr), objects_per_episode=kept("objects_per_episode",
+                                                                                 objects_per_episode),
+                         checkpoint_every=every, val_every=every, seed=kept("seed", seed),
+                         colour_drop=kept("colour_drop", colour_drop),
+                         colour_neighbours=kept("colour_neighbours", colour_neighbours),
+                         leave_out=tuple(kept("leave_out", leave_out)), threads=threads)
+    check_run(run, model_cfg, cfg, resume=not fresh)     # a foreign folder, other settings: said before training
     with progress_bar() as bar:
         task = bar.add_task("training TSN", total=steps)
 
@@ -62,10 +79,8 @@ def train_tsn_command(
     if vals:
         console.print(f"step {result['steps']}: validation {cfg.ways}-way 1-shot accuracy {100 * vals[-1]['val']:.1f} %")
     last = (run / "checkpoints" / "last").read_text().strip()
-    console.print(escape(f"checkpoints in {run / 'checkpoints'} (last: {last})"), highlight=False, soft_wrap=True)
-    from iosg_cli.train.plots import training_curve
-
-    training_curve(result["history"], run / "training_curve.png")
+    console.print(escape(f"checkpoints in {run / 'checkpoints'} (last: {last}); curve in "
+                         f"{run / 'training_curve.png'}"), highlight=False, soft_wrap=True)
 
 
 def _interval(r: dict) -> str:

@@ -2,6 +2,7 @@
 
 On disk (``DATA/``)::
 
+    iosg-data.json        {"command": "gen-data", "version", "config"}: the folder is a dataset, made so
     index.json            {"version", "config", "objects": [{"id", "family", "split", "file", "views", "refs"}]}
     objects/<id>.npz      views_rgb (N, s, s, 3) uint8, views_depth (N, s, s) float16, views_mask (N, s, s) bool,
                           refs_rgb / refs_depth / refs_mask likewise, meta (JSON text)
@@ -10,8 +11,9 @@ On disk (``DATA/``)::
 neighbours of its own clutter group (its split, or its family within the
 split) and lighting change per view); ``refs`` are crops of it alone in
 other poses (the reference images). One file per object,
-written atomically: an interrupted run resumes where it stopped, and a file
-made with another configuration is made again.
+written atomically: an interrupted run resumes where it stopped. A rerun
+keeps the folder's rendering settings (another ``--views``, say, is refused),
+and a folder gen-data did not make is never written in.
 """
 
 from __future__ import annotations
@@ -28,9 +30,12 @@ from typing import Callable
 import numpy as np
 
 from iosg_cli.data.catalog import CatalogObject, placed
-from iosg_cli.fileio import atomic_write_bytes, atomic_write_json, safe_file_name
+from iosg_cli.errors import IosgError
+from iosg_cli.fileio import atomic_write_bytes, atomic_write_json, read_marker, safe_file_name
 
 FORMAT_VERSION = 1
+MARKER = "iosg-data.json"        # {"command": "gen-data", "version", "config"}: written before the first object
+OPTIONS = {"views_per_object": "--views", "refs_per_object": "--refs", "crop_size": "--crop-size", "seed": "--seed"}
 
 
 @dataclass(frozen=True)
@@ -192,18 +197,74 @@ def _render_job(job, view) -> tuple[dict, bytes | None]:
         return {"views": 0, "refs": 0, "skipped": str(exc).splitlines()[0]}, None
 
 
+def dataset_recipe(out_dir: str | Path) -> dict | None:
+    """The rendering settings a dataset folder was made with (its marker, or the index.json an earlier version
+    wrote); None for a folder gen-data did not make."""
+    out_dir = Path(out_dir)
+    marker = read_marker(out_dir / MARKER)
+    if marker and marker.get("command") == "gen-data" and isinstance(marker.get("config"), dict):
+        return marker["config"]
+    index = read_marker(out_dir / "index.json")
+    if index and "version" in index and isinstance(index.get("config"), dict) \
+            and isinstance(index.get("objects"), list):
+        return index["config"]
+    return None
+
+
+def _setting_text(name: str, value) -> str:
+    return f"{OPTIONS[name]} {value}" if name in OPTIONS else f"{name} = {value!r}"
+
+
+def check_dataset_folder(out_dir: Path, cfg: GenDataConfig) -> None:
+    """Refuse an output folder gen-data did not make, and a dataset made with other rendering settings."""
+    from iosg_cli.run_lock import contents
+
+    if out_dir.exists() and not out_dir.is_dir():
+        raise IosgError("the dataset folder is a file", source=str(out_dir), fix="give a folder path for --out")
+    if not out_dir.is_dir() or not contents(out_dir):
+        return
+    recipe = dataset_recipe(out_dir)
+    if recipe is None:
+        held = ", ".join(sorted(e.name for e in contents(out_dir))[:5])
+        raise IosgError(f"the folder exists and was not made by 'iosg gen-data' (it holds {held})",
+                        source=str(out_dir), fix="give a new or empty folder for --out (nothing in this one is "
+                                                 "changed)")
+    source = out_dir / (MARKER if (out_dir / MARKER).is_file() else "index.json")
+    for name, new in asdict(cfg).items():
+        old = recipe.get(name, new)
+        if old != new:
+            option = OPTIONS.get(name, name)
+            raise IosgError(f"this dataset was made with {_setting_text(name, old)}, not {_setting_text(name, new)}",
+                            source=str(source), field=name,
+                            fix=f"rerun with {_setting_text(name, old)} (or leave {option} out: a dataset keeps "
+                                f"its own), or give a new --out folder")
+
+
 def generate(out_dir: str | Path, catalog: list[CatalogObject], cfg: GenDataConfig, workers: int = 1,
              progress: Callable[[dict], None] | None = None, executor=None) -> dict:
     """Generate (or complete) a dataset; object files are written by this process as they arrive (a rerun
-    resumes), index.json last. ``executor``: an ``ExecutorConfig`` (default: ``workers`` local processes)."""
+    resumes), index.json last. ``executor``: an ``ExecutorConfig`` (default: ``workers`` local processes).
+
+    The folder is locked while it is written (``run_lock``); one gen-data did not make, or a dataset made
+    with other rendering settings, is refused before anything is written (``check_dataset_folder``)."""
+    from iosg_cli.run_lock import folder_lock
+
     out_dir = Path(out_dir)
-    (out_dir / "objects").mkdir(parents=True, exist_ok=True)
     ids = [o.id for o in catalog]
     dup = next((i for i in ids if ids.count(i) > 1), None)
     if dup:
-        from iosg_cli.errors import IosgError
-
         raise IosgError(f"object id {dup!r} appears twice", fix="give each object folder a distinct name")
+    check_dataset_folder(out_dir, cfg)
+    with folder_lock(out_dir, "gen-data", "--out"):
+        check_dataset_folder(out_dir, cfg)          # again, holding the folder
+        atomic_write_json(out_dir / MARKER, {"command": "gen-data", "version": FORMAT_VERSION, "config": asdict(cfg)})
+        return _generate(out_dir, catalog, cfg, workers, progress, executor)
+
+
+def _generate(out_dir: Path, catalog: list[CatalogObject], cfg: GenDataConfig, workers: int, progress,
+              executor) -> dict:
+    (out_dir / "objects").mkdir(parents=True, exist_ok=True)
+    ids = [o.id for o in catalog]
     by_split: dict[str, list[CatalogObject]] = {}
     by_group: dict[str, list[CatalogObject]] = {}
     for o in catalog:

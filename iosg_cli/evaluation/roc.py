@@ -197,27 +197,30 @@ def load_scores(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def roc_analysis(data=None, scores=None, model: str | None = None, up_to_iteration: int | None = None,
-                 min_grasps: int = 1000) -> dict:
+                 min_grasps: int = 1000, variant: str | None = None) -> dict:
     """ROC of a coordinator on a run's recorded grasps (``data`` + ``model``) or of given ``scores``.
+
+    ``model`` is a coordinator checkpoint, or a bundle (run folder, checkpoint folder, zoo:NAME) whose
+    ``variant`` coordinator is scored (default f_a's coordinator/).
 
     Returns {summary, values, labels, model_tau, variant, source}; fewer than ``min_grasps`` grasps is an error.
     """
-    model_tau, variant = None, None
+    model_tau, scored = None, None
     if data is not None:
         from iosg_cli.models.coordinator import load_coordinator
         from iosg_cli.train.classifiers import score_samples
         from iosg_cli.train.coordinator_data import data_folder, load_samples
 
-        net = load_coordinator(model)
+        net = load_coordinator(model, variant)
         source = str(data_folder(data))
         samples = load_samples(data, up_to_iteration)
         labels = samples["labels"]
         values = score_samples(net, samples, source=source)
-        model_tau, variant = net.config.tau, net.config.variant
+        model_tau, scored = net.config.tau, net.config.variant
     else:
         source = str(scores)
         values, labels = load_scores(scores)
     require_grasps(len(labels), min_grasps, source=source)
     summary = roc_summary(values, labels, tau=model_tau, source=source)
-    return {"summary": summary, "values": values, "labels": labels, "model_tau": model_tau, "variant": variant,
+    return {"summary": summary, "values": values, "labels": labels, "model_tau": model_tau, "variant": scored,
             "source": source}

@@ -43,6 +43,13 @@ class EvalConfig:
     model: str | None = None            # checkpoint for a model-based similarity backend (path or zoo:NAME)
     num_rotations: int = DEFAULT_NUM_ROTATIONS   # K of the actions
 
+    def validate(self) -> "EvalConfig":
+        """Refuse before the first trial what each trial would refuse: a grasp threshold outside [0, 1]."""
+        from iosg_cli.policy.coordinator import check_tau
+
+        check_tau(dict(self.policy_options).get("tau"), "policy_options tau")
+        return self
+
 
 @dataclass
 class TrialResult:
@@ -160,6 +167,7 @@ def run_evaluation(scene_files: list[Path], config: EvalConfig,
     """
     from iosg_cli.parallel.executor import ExecutorConfig, make_executor
 
+    config.validate()
     executor_cfg = ExecutorConfig(config.backend, config.workers, config.ray_address).validate()
     if config.record_dir and executor_cfg.backend == "ray" and config.ray_address:
         from iosg_cli.errors import IosgError

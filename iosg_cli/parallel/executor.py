@@ -27,6 +27,7 @@ from iosg_cli.parallel.shipping import FileView, Shipment
 
 BACKENDS = ("local", "ray")
 LOCAL_RAY_SYSTEM = {"worker_niceness": 0}     # a Ray instance started here: workers at normal priority
+PROBE_SECONDS = 2.0                           # how long --ray-address HOST:PORT may take to accept a connection
 
 
 @dataclass(frozen=True)
@@ -45,7 +46,36 @@ class ExecutorConfig:
             raise IosgError("--ray-address needs the Ray back end", source="--ray-address", fix="add --backend ray")
         if self.backend == "ray":
             import_ray()
+            if self.ray_address not in (None, "", "local", "auto"):
+                probe_ray_address(self.ray_address)
         return self
+
+
+def _host_port(address: str) -> tuple[str, int]:
+    """(host, port) of 'HOST:PORT', '[IPv6]:PORT' or 'ray://HOST:PORT'; anything else is an IosgError."""
+    host, sep, port = address.split("://", 1)[-1].rstrip("/").rpartition(":")
+    host = host.strip("[]")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise IosgError(f"{address!r} is not HOST:PORT", source="--ray-address",
+                        fix="give the head node's address as 'ray start --head' prints it (e.g. 10.0.0.5:6379), "
+                            "'auto' for the cluster started on this machine, or leave --ray-address out")
+    return host, int(port)
+
+
+def probe_ray_address(address: str, timeout: float = PROBE_SECONDS) -> None:
+    """Refuse a Ray address where nothing accepts a TCP connection within ``timeout`` seconds (Ray itself
+    would retry for minutes)."""
+    import socket
+
+    host, port = _host_port(address)
+    try:
+        with socket.create_connection((host, port), timeout=timeout):
+            pass
+    except OSError as exc:
+        reason = "timed out" if isinstance(exc, TimeoutError) else (exc.strerror or str(exc) or type(exc).__name__)
+        raise IosgError(f"no Ray cluster answers at {address} ({reason})", source="--ray-address",
+                        fix="start the cluster there with 'ray start --head' (and 'ray start --address HEAD:6379' on "
+                            "the other nodes), or leave --ray-address out for a local instance") from None
 
 
 def _exit_when_orphaned(parent: int, interval: float = 0.25) -> None:

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from iosg_cli.models.bundle import BUNDLE_FOLDERS
+from iosg_cli.models.bundle import BUNDLE_FOLDERS, check_bundle_parts
 from iosg_cli.policy.base import POLICIES, TrialContext
 from iosg_cli.policy.failure_memory import FailureMemory
 from iosg_cli.types import Action, Observation, Primitive
@@ -113,7 +113,8 @@ def failed_grasps(c_g: int, result) -> int:
 
 
 def resolve_bundle(model: str | Path | None) -> Path:
-    """A folder holding dqn/ (and coordinator/, gti-coordinator/): a run, a checkpoint folder, or zoo:NAME."""
+    """A folder holding dqn/ (and coordinator/, gti-coordinator/): a run, a checkpoint folder, or zoo:NAME;
+    each part's type and variant checked against its folder."""
     from iosg_cli.errors import IosgError
 
     spec = str(model) if model else DEFAULT_BUNDLE
@@ -130,6 +131,7 @@ def resolve_bundle(model: str | Path | None) -> Path:
         raise IosgError("no dqn/ checkpoint found", source=str(folder),
                         fix="give a train-dqn run folder, one of its checkpoints/<iteration>/ folders, or a zoo name "
                             "such as zoo:coordination-default")
+    check_bundle_parts(folder)
     return folder
 
 
@@ -155,6 +157,20 @@ def load_bundle(model: str | Path | None, coordinator: str | None = "coordinator
     return dqn, coord
 
 
+def check_tau(tau, source: str = "tau") -> float | None:
+    """``tau`` as a float if it is a number in [0, 1] (grasp iff p_c >= tau); None stays None."""
+    from iosg_cli.errors import IosgError
+
+    if tau is None:
+        return None
+    number = isinstance(tau, (int, float, np.integer, np.floating)) and not isinstance(tau, bool)
+    if not number or not 0.0 <= tau <= 1.0:
+        raise IosgError(f"the grasp threshold must be a number from 0 to 1, got {tau!r}", source=source,
+                        fix=f"give {source} a value in [0, 1] (grasp iff p_c >= tau), or leave it out for the "
+                            "threshold chosen by ROC")
+    return float(tau)
+
+
 class CoordinatorPolicy:
     """DQN + a coordinator: grasp at max Q_g if p_c >= tau, else push at max Q_p."""
 
@@ -163,6 +179,7 @@ class CoordinatorPolicy:
     def __init__(self, name: str, coordinator_folder: str, mask_threshold: float = 0.5, model: str | None = None,
                  tau: float | None = None, device: str | None = None, avoid_failed: bool = True):
         self.name = name
+        tau = check_tau(tau)
         self.dqn, self.coordinator = load_bundle(model, coordinator_folder, device)
         chosen = getattr(getattr(self.coordinator, "config", None), "tau", None)
         self.tau = float(tau if tau is not None else (chosen if chosen is not None else 0.5))

@@ -18,6 +18,7 @@ import yaml
 from iosg_cli.errors import IosgError
 from iosg_cli.real.drivers import Intrinsics
 from iosg_cli.scene.loader import YamlSection
+from iosg_cli.scene.quote import quote
 from iosg_cli.sim.primitives import PrimitiveConfig
 from iosg_cli.types import CameraInfo, Workspace
 
@@ -152,6 +153,10 @@ def load_calibration(path: str | Path) -> Calibration:
     """Read and validate a calibration YAML file."""
     path = Path(path)
     source = str(path)
+    if path.is_dir():
+        raise CalibrationError("is a folder, not a calibration file", source=source,
+                               fix="give the calibration YAML file itself (a run-real record keeps its own as "
+                                   "calibration.yaml)")
     if not path.is_file():
         raise CalibrationError("calibration file not found", source=source,
                                fix="check the path; 'iosg calibrate sim --out FILE' writes an example to start from")
@@ -216,11 +221,10 @@ def _camera(top: _Section, source: str) -> tuple[Intrinsics | None, tuple[float,
 def _pose(sec: _Section) -> np.ndarray:
     if sec.has("matrix"):
         m = sec.get("matrix")
-        ok = (isinstance(m, list) and len(m) in (3, 4) and all(isinstance(r, list) and len(r) == 4 for r in m)
-              and all(_finite_number(v) for r in m for v in r))
-        if not ok:
+        if not (isinstance(m, list) and len(m) in (3, 4) and all(isinstance(r, list) and len(r) == 4 for r in m)):
             raise sec.error("must be 3 or 4 rows of 4 numbers", "write the 4x4 camera-to-robot matrix row by row",
                             field=sec.sub("matrix"))
+        _matrix_numbers(sec, m)
         pose = np.eye(4)
         pose[:len(m)] = np.asarray(m, dtype=np.float64)
         if len(m) == 4 and not np.allclose(pose[3], [0, 0, 0, 1], atol=1e-6):
@@ -248,6 +252,18 @@ def _pose(sec: _Section) -> np.ndarray:
         raise sec.error("the rotation part is not a rotation (orthonormal, determinant +1)",
                         "write the rotation with at least 4 decimals; check row/column order", field=field_name)
     return pose
+
+
+def _matrix_numbers(sec: _Section, rows: list) -> None:
+    """Refuse a matrix entry that is not a number, or not a finite one (.nan, .inf), naming its row and column."""
+    for r, row in enumerate(rows):
+        for c, value in enumerate(row):
+            if _finite_number(value):
+                continue
+            number = isinstance(value, (int, float)) and not isinstance(value, bool)
+            raise sec.error(f"row {r + 1}, column {c + 1} is {quote(value)}, not a {'finite ' if number else ''}number",
+                            "write the 4x4 camera-to-robot matrix in numbers, metres for the translation (no .nan "
+                            "or .inf)", field=sec.sub("matrix"))
 
 
 def _finite_number(value) -> bool:

@@ -8,12 +8,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from iosg_cli.geometry import depth_to_points, project_heightmaps, world_to_image
-from iosg_cli.real.calibration import Calibration
+from iosg_cli.real.calibration import Calibration, CalibrationError
 from iosg_cli.real.drivers import CameraError, Intrinsics
 from iosg_cli.types import CameraInfo
 
 CORNER_COLOR = (255, 0, 255)
 GRID_COLOR = (0, 255, 255)
+MIN_WORKSPACE_POINTS = 100      # depth points a frame must have inside the workspace for the camera to see it
+MAX_CAMERA_DISTANCE = 10.0      # metres from the robot base; a camera farther away is a translation in millimetres
 
 
 @dataclass
@@ -50,19 +52,48 @@ def workspace_corners(cal: Calibration) -> dict[str, np.ndarray]:
             "x_max,y_max": np.array([ws.x[1], ws.y[1], z]), "x_min,y_max": np.array([ws.x[0], ws.y[1], z])}
 
 
+def workspace_points(depth: np.ndarray, camera: CameraInfo, cal: Calibration) -> np.ndarray:
+    """The frame's depth points (robot frame, (n, 3)) that lie above the workspace's x-y rectangle."""
+    depth = np.asarray(depth)
+    pts = depth_to_points(depth, camera).astype(np.float64)
+    ws = cal.workspace
+    keep = (depth.reshape(-1) > 0) & np.isfinite(pts).all(axis=1) & (pts[:, 0] >= ws.x[0]) & \
+        (pts[:, 0] <= ws.x[1]) & (pts[:, 1] >= ws.y[0]) & (pts[:, 1] <= ws.y[1])
+    return pts[keep]
+
+
+def workspace_in_view(depth: np.ndarray, camera: CameraInfo, cal: Calibration) -> np.ndarray:
+    """``workspace_points``, refused (``CalibrationError``) when fewer than ``MIN_WORKSPACE_POINTS``: the camera does
+    not see the workspace the calibration gives (a workspace elsewhere, a translation in millimetres)."""
+    pts = workspace_points(depth, camera, cal)
+    if len(pts) < MIN_WORKSPACE_POINTS:
+        raise _not_in_view(len(pts), cal)
+    return pts
+
+
+def _not_in_view(count: int, cal: Calibration) -> CalibrationError:
+    ws = cal.workspace
+    message = (f"only {count} depth points of the frame fall inside the workspace (x {list(ws.x)}, y {list(ws.y)} m; "
+               f"at least {MIN_WORKSPACE_POINTS} are needed): the camera does not see it")
+    where = np.asarray(cal.camera_to_robot, dtype=np.float64)[:3, 3]
+    if np.abs(where).max() > MAX_CAMERA_DISTANCE:
+        at = ", ".join(f"{v:g}" for v in where)
+        return CalibrationError(f"{message}; the camera sits at ({at}) from the robot base, which reads as "
+                                "millimetres", source=cal.source, field="camera_to_robot",
+                                fix="write the camera_to_robot translation in metres (0.5, not 500), then run "
+                                    "'iosg calibrate table' to fit the table height")
+    return CalibrationError(message, source=cal.source, field="workspace",
+                            fix="give workspace x and y in metres in the robot frame, where the camera looks (and "
+                                "check camera_to_robot: metres, not millimetres), then run 'iosg calibrate table' to "
+                                "fit the table height")
+
+
 def fit_table(depth: np.ndarray, camera: CameraInfo, cal: Calibration, threshold: float = 0.003,
               iterations: int = 300, seed: int = 0) -> TableFit:
     """RANSAC plane fit (normal within 30 degrees of vertical) on the points above the workspace, refined by
-    least squares on its inliers."""
-    pts = depth_to_points(depth, camera).astype(np.float64)
+    least squares on its inliers. A frame that does not see the workspace is refused (``workspace_in_view``)."""
+    pts = workspace_in_view(depth, camera, cal)
     ws = cal.workspace
-    keep = (np.asarray(depth).reshape(-1) > 0) & (pts[:, 0] >= ws.x[0]) & (pts[:, 0] <= ws.x[1]) & \
-        (pts[:, 1] >= ws.y[0]) & (pts[:, 1] <= ws.y[1])
-    pts = pts[keep]
-    if len(pts) < 100:
-        raise CameraError(f"only {len(pts)} depth points fall inside the workspace", source=cal.source,
-                          field="camera_to_robot", fix="check the camera-to-robot transform and the workspace: the "
-                                                       "camera must see the workspace")
     rng = np.random.default_rng(seed)
     sample = pts[rng.choice(len(pts), size=min(len(pts), 20000), replace=False)]
     best, best_count = None, -1
@@ -129,12 +160,13 @@ def _draw_workspace(rgb: np.ndarray, camera: CameraInfo, cal: Calibration, step:
 def calibration_check(rgb: np.ndarray, depth: np.ndarray, intrinsics: Intrinsics, cal: Calibration,
                       depth_repair: dict | None = None) -> CheckResult:
     """The check picture: camera image with the workspace grid and corners, colour and depth heightmaps, and the
-    table fit written under them."""
+    table fit written under them. A frame that does not see the workspace is refused (``workspace_in_view``)."""
     import cv2
 
     from iosg_cli.evaluation.record import depth_colormap, _fit, _label
 
     camera = cal.camera_info(intrinsics)
+    workspace_in_view(depth, camera, cal)
     drawn, corners = _draw_workspace(rgb, camera, cal)
     try:
         table = fit_table(depth, camera, cal)
@@ -171,4 +203,5 @@ def capture_for_check(camera, cal: Calibration):
     return intrinsics, rgb, depth, repair
 
 
-__all__ = ["calibration_check", "fit_table", "TableFit", "CheckResult", "workspace_corners", "capture_for_check"]
+__all__ = ["calibration_check", "fit_table", "workspace_points", "workspace_in_view", "TableFit", "CheckResult",
+           "workspace_corners", "capture_for_check"]

@@ -201,6 +201,22 @@ def parse_options(items: list[str] | None, option: str) -> dict[str, Any]:
     return out
 
 
+def non_finite(value, path: str = "") -> str | None:
+    """Where in ``value`` (dicts, lists, numbers) the first non-finite number lies, as ``path.key[i]``; None when
+    every number is finite."""
+    if isinstance(value, (float, np.floating)):
+        return None if math.isfinite(value) else path
+    if isinstance(value, np.ndarray):
+        return non_finite(value.tolist(), path)
+    if isinstance(value, dict):
+        items = ((f"{path}.{k}" if path else str(k), v) for k, v in value.items())
+    elif isinstance(value, (list, tuple)):
+        items = ((f"{path}[{i}]", v) for i, v in enumerate(value))
+    else:
+        return None
+    return next((where for where in (non_finite(v, p) for p, v in items) if where is not None), None)
+
+
 def check_finite(values, what: str) -> None:
     if not all(math.isfinite(float(v)) for v in values):
         raise UnsafeAction(f"{what} is not finite: {list(values)}", fix="this is a bug in the policy or the "

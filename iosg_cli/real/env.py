@@ -1,6 +1,7 @@
 """``RealEnv``: the Environment protocol on a camera and a robot driver, so that ``rollout`` runs on hardware.
 
-observe: capture -> depth repair -> heightmaps (calibration: intrinsics, camera-to-robot, workspace, table).
+observe: capture -> depth repair -> the workspace in view (else refused) -> heightmaps (calibration: intrinsics,
+camera-to-robot, workspace, table).
 step: action -> robot command (``motion.plan_command``, safety-checked) -> [operator confirms] -> driver -> reply.
 """
 
@@ -15,9 +16,10 @@ import numpy as np
 from iosg_cli.env import LoadReport, MotionOutcome, StepResult
 from iosg_cli.geometry import project_heightmaps
 from iosg_cli.real.calibration import Calibration
+from iosg_cli.real.check import workspace_in_view
 from iosg_cli.real.depth import repair_depth
 from iosg_cli.real.drivers import (Camera, CameraError, Intrinsics, OperatorStop, Robot, RobotCommand, RobotError,
-                                   RobotReply)
+                                   RobotReply, non_finite)
 from iosg_cli.real.motion import plan_command, plan_place
 from iosg_cli.types import Action, Observation, Primitive, ReferenceView
 
@@ -130,6 +132,7 @@ class RealEnv:
         rgb, depth = check_frame(frame, self.intrinsics, source)
         index = self.recorder.frame(rgb, depth) if self.recorder is not None else None
         depth, repair = prepare_depth(depth, self.calibration, self.region, source)
+        workspace_in_view(depth, self.camera_info, self.calibration)      # never act on a workspace out of sight
         heightmaps = project_heightmaps(rgb, depth, self.camera_info, self.workspace)
         obs = Observation(rgb=rgb, depth=depth, camera=self.camera_info, heightmaps=heightmaps,
                           workspace=self.workspace, reference=self.reference_picture, reference_view=self.reference)
@@ -145,11 +148,8 @@ class RealEnv:
         if self.confirm is not None and not self.confirm(command):
             raise OperatorStop(f"the operator declined {command.kind} {command.index}")
         started = time.perf_counter()
-        reply = self.robot.execute(command)
+        reply = self._checked(self.robot.execute(command), command)
         self.motion_log.execute_s = time.perf_counter() - started
-        if not isinstance(reply, RobotReply):
-            raise RobotError(f"the driver returned {type(reply).__name__}, not a RobotReply",
-                             source=f"robot {self.robot.name}", fix="fix the robot driver")
         self.motions += 1
         self._last = None
         held_target, source = self._held_target(action, reply, obs)
@@ -157,11 +157,24 @@ class RealEnv:
         if reply.held and not held_target:                  # put it away before looking again
             place = plan_place(self.calibration, command.index, command.yaw)
             self.motion_log.place = place
-            self.motion_log.place_reply = self.robot.execute(place)
+            self.motion_log.place_reply = self._checked(self.robot.execute(place), place)
         position = np.asarray(command.position, float)
         outcome = MotionOutcome(command.kind, position, np.asarray(command.end, float),
                                 held="object" if reply.held else None, details=dict(reply.detail))
         return StepResult(action, outcome, grasped="object" if reply.held else None, grasped_target=held_target)
+
+    def _checked(self, reply, command: RobotCommand) -> RobotReply:
+        """The driver's reply, refused unless it is a RobotReply whose numbers are all finite."""
+        source = f"robot {self.robot.name}"
+        if not isinstance(reply, RobotReply):
+            raise RobotError(f"the driver returned {type(reply).__name__}, not a RobotReply", source=source,
+                             fix="fix the robot driver")
+        where = non_finite(reply.detail, "detail")
+        if where is not None:
+            raise RobotError(f"the reply to {command.kind} {command.index} has a number that is not finite at {where}",
+                             source=source, fix="fix the robot driver or controller: a reply's numbers must be finite "
+                                                "(null where a value is unknown)")
+        return reply
 
     def _held_target(self, action: Action, reply: RobotReply, obs: Observation) -> tuple[bool, str]:
         if action.primitive != Primitive.GRASP or not reply.held:

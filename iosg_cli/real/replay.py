@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from iosg_cli.errors import IosgError
+from iosg_cli.fileio import read_marker
 from iosg_cli.real.drivers import CameraError, DriverContext, Frame, Intrinsics, RobotCommand, RobotError, RobotReply
 from iosg_cli.real.record import frame_paths, read_steps
 
@@ -79,6 +80,7 @@ class DryRunRobot:
     def __init__(self, context: DriverContext, answers: str | None = None):
         self.say, self.ask = context.say, context.ask
         self.replies: list[RobotReply] | None = None
+        self.recorded: dict = {}                 # the replayed record's run.json
         self.expected: list[dict | None] = []
         self.grasp_answers: list[str] | None = None
         if answers:
@@ -88,6 +90,7 @@ class DryRunRobot:
     def _script(self, answers: str) -> None:
         path = Path(answers).expanduser()
         if path.is_dir():
+            self.recorded = read_marker(path / "run.json") or {}
             steps = [s for s in read_steps(path) if s.get("reply")]
             self.replies = [RobotReply(**{k: s["reply"][k] for k in ("held", "held_target", "detail")}) for s in steps]
             self.expected = [s.get("command") for s in steps]
@@ -111,8 +114,7 @@ class DryRunRobot:
                                              f"{command.direction[1]:.2f})" if command.kind == "push" else ""))
         if self.replies is not None:
             if not self.replies:
-                raise RobotError("the recorded replies ran out", source="robot dry-run",
-                                 fix="the replayed run sent more motions than the recorded one")
+                raise self._ran_out(command)
             expected = self.expected.pop(0)
             if expected is not None and expected != command.to_dict():
                 raise RobotError(f"the replay diverged at motion {command.index}: its command differs from the "
@@ -136,6 +138,17 @@ class DryRunRobot:
                              fix="run it in a terminal, or script the answers with --robot-opt answers=t,n")
         held, target = ANSWERS[answer]
         return RobotReply(held, target, {"dry_run": True, "answer": answer})
+
+    def _ran_out(self, command: RobotCommand) -> RobotError:
+        """The error for a replay that goes on where the recorded run stopped (a larger --max-motions, most often)."""
+        limit = self.recorded.get("max_motions")
+        fix = ("the replayed run sent more motions than the recorded one; replay with the recorded run's settings "
+               "(run.json: policy, policy_options, similarity, segmenter, seed, max_motions)")
+        if isinstance(limit, int) and not isinstance(limit, bool):
+            fix = (f"the record was made with --max-motions {limit}: replay with --max-motions {limit} (run.json: "
+                   "max_motions), or a smaller limit")
+        return RobotError(f"the recorded replies ran out at {command.kind} {command.index}", source="robot dry-run",
+                          fix=fix)
 
     def stop(self) -> None:
         """Nothing moves."""

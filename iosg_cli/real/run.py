@@ -2,12 +2,18 @@
 
 segment -> similarity S -> heightmaps -> policy -> robot command -> driver, until the target is held or the
 motion limit; every step recorded when a recorder is given. Any fault (a driver that stops answering, an
-unsafe action, the operator declining, Ctrl-C) stops the robot safely, marks the record and is raised again.
+unsafe action, the operator declining, Ctrl-C, SIGTERM or SIGHUP inside ``stop_signals_interrupt``) stops the robot
+safely, marks the record and is raised again.
 """
 
 from __future__ import annotations
 
+import signal
+import threading
 import time
+import zipfile
+import zlib
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -19,6 +25,42 @@ from iosg_cli.real.calibration import Calibration, dump_calibration
 from iosg_cli.real.drivers import Camera, DriverError, OperatorStop, Robot, RobotCommand, UnsafeAction
 from iosg_cli.real.env import RealEnv, RealEnvConfig
 from iosg_cli.types import ReferenceView
+
+
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
+
+
+class SignalInterrupt(KeyboardInterrupt):
+    """A stop signal (SIGTERM, SIGHUP) taken as Ctrl-C: the robot is told to stop and the record marked
+    interrupted; the command exits with 128 + the signal's number."""
+
+    def __init__(self, signum: int):
+        self.signum = signum
+        super().__init__(f"stopped by {signal.Signals(signum).name}")
+
+
+@contextmanager
+def stop_signals_interrupt():
+    """Inside, in the main thread, SIGTERM and SIGHUP raise ``SignalInterrupt`` where the run is (mid-motion
+    included); a second one during the clean-up ends the process. A signal the caller ignores stays ignored."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        for number in STOP_SIGNALS:
+            signal.signal(number, signal.SIG_DFL)
+        raise SignalInterrupt(signum)
+
+    previous = {number: signal.getsignal(number) for number in STOP_SIGNALS}
+    for number, old in previous.items():
+        if old is not signal.SIG_IGN:
+            signal.signal(number, handler)
+    try:
+        yield
+    finally:
+        for number, old in previous.items():
+            signal.signal(number, old if old is not None else signal.SIG_DFL)
 
 
 @dataclass
@@ -71,9 +113,13 @@ def load_reference(path: str | Path, mask: str | Path | None = None) -> Referenc
             with np.load(path, allow_pickle=False) as data:
                 view = ReferenceView(np.asarray(data["rgb"], np.uint8), np.asarray(data["depth"], np.float32),
                                      np.asarray(data["mask"], bool))
-        except (KeyError, ValueError, OSError) as exc:
+        except KeyError as exc:
             raise IosgError(f"not a reference view: {exc}", source=str(path),
                             fix="give a reference.npz from a run-real record, or a PNG/JPEG") from None
+        except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+            raise IosgError(f"cannot read it, it is cut short or damaged ({exc})", source=str(path),
+                            fix="give an undamaged reference.npz from a run-real record (copy it again), or a "
+                                "PNG/JPEG of the target") from None
     else:
         img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
         if img is None or img.ndim not in (2, 3):
@@ -237,4 +283,5 @@ def _safe_stop(robot: Robot) -> None:
         pass
 
 
-__all__ = ["run_real", "RunConfig", "RunResult", "RealScene", "load_reference", "make_run_policy"]
+__all__ = ["run_real", "RunConfig", "RunResult", "RealScene", "load_reference", "make_run_policy", "SignalInterrupt",
+           "stop_signals_interrupt"]

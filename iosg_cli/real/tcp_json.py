@@ -21,14 +21,16 @@ a line is at most 1 MiB.
    motion is still running: a controller that can should read it while it moves.
 4. ``{"type": "bye"}``: iosg is closing the connection; no answer.
 
-``id`` starts at 1 and grows by one per command or stop. iosg waits ``timeout`` seconds for each reply;
-a late, malformed or mismatched reply, or a closed connection, stops the run with a ``RobotError``
+``id`` starts at 1 and grows by one per command or stop. iosg waits ``connect_timeout`` seconds for the hello's
+answer and ``timeout`` seconds for each other reply; a late, malformed or mismatched reply (a number that is not
+finite, NaN or Infinity, counts as malformed), or a closed connection, stops the run with a ``RobotError``
 (after a late or malformed reply iosg sends a stop without waiting for its answer, then closes).
 """
 
 from __future__ import annotations
 
 import json
+import math
 import socket
 import time
 
@@ -48,6 +50,26 @@ def _excerpt(data: bytes | str) -> str:
     text = data.decode("utf-8", "replace") if isinstance(data, bytes) else data
     text = text.rstrip("\r\n")
     return repr(text[:EXCERPT]) + (" ..." if len(text) > EXCERPT else "")
+
+
+class _NotFinite(ValueError):
+    """A reply holds NaN, Infinity or a number too large for a float."""
+
+
+def _refuse_constant(name: str):
+    raise _NotFinite(name)
+
+
+def _finite_float(text: str) -> float:
+    number = float(text)
+    if not math.isfinite(number):
+        raise _NotFinite(text)
+    return number
+
+
+def loads_finite(text: str):
+    """``json.loads`` that refuses non-finite numbers (``_NotFinite``) instead of reading them as NaN or inf."""
+    return json.loads(text, parse_constant=_refuse_constant, parse_float=_finite_float)
 
 
 def _option(value, kind, name: str, what: str, lo: float, hi: float):
@@ -131,7 +153,7 @@ class TcpJsonRobot:
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         self._sock = sock
         self._send({"type": "hello", "protocol": PROTOCOL, "version": VERSION}, "hello")
-        raw, reply = self._read_reply(self.connect_timeout, "hello")
+        raw, reply = self._read_reply(self.connect_timeout, "hello", "connect_timeout")
         if not isinstance(reply.get("ok"), bool):
             self._abandon()
             raise self._malformed(raw, "hello", "no boolean \"ok\"")
@@ -192,11 +214,15 @@ class TcpJsonRobot:
             self._drop()
             raise self._closed_by_controller(what, exc) from None
 
-    def _read_reply(self, timeout: float, what: str) -> tuple[bytes, dict]:
-        """The next line as (raw bytes, JSON object); closes the socket on any failure."""
-        raw = self._read_line(timeout, what)
+    def _read_reply(self, timeout: float, what: str, option: str = "timeout") -> tuple[bytes, dict]:
+        """The next line as (raw bytes, JSON object); closes the socket on any failure. ``option`` is the robot
+        option that sets ``timeout`` (named when the reply is late)."""
+        raw = self._read_line(timeout, what, option)
         try:
-            reply = json.loads(raw.decode("utf-8"))
+            reply = loads_finite(raw.decode("utf-8"))
+        except _NotFinite as exc:
+            self._abandon()
+            raise self._malformed(raw, what, f"the number {exc} is not finite") from None
         except (UnicodeDecodeError, ValueError):
             self._abandon()
             raise self._malformed(raw, what, "not JSON") from None
@@ -205,7 +231,7 @@ class TcpJsonRobot:
             raise self._malformed(raw, what, "not a JSON object")
         return raw, reply
 
-    def _read_line(self, timeout: float, what: str) -> bytes:
+    def _read_line(self, timeout: float, what: str, option: str) -> bytes:
         deadline = time.monotonic() + timeout
         while True:
             end = self._buffer.find(b"\n")
@@ -217,9 +243,9 @@ class TcpJsonRobot:
                 raw = bytes(self._buffer[:end])
                 del self._buffer[:end + 1]
                 return raw
-            self._receive(deadline, timeout, what)
+            self._receive(deadline, timeout, what, option)
 
-    def _receive(self, deadline: float, timeout: float, what: str) -> None:
+    def _receive(self, deadline: float, timeout: float, what: str, option: str) -> None:
         """Read more bytes into the buffer before ``deadline``."""
         remaining = deadline - time.monotonic()
         try:
@@ -230,8 +256,8 @@ class TcpJsonRobot:
         except socket.timeout:
             self._abandon()
             raise RobotError(f"no reply within {timeout:g} s to {what}", source=self.source,
-                             fix="check that the controller is running and answering; raise the robot's "
-                             "timeout option if its motions take longer") from None
+                             fix=f"check that the controller is running and answering; raise the robot's "
+                             f"{option} option (--robot-opt {option}=SECONDS) if it needs longer") from None
         except OSError as exc:
             self._drop()
             raise self._closed_by_controller(what, exc) from None

@@ -158,3 +158,32 @@ def build_cases(kind: str, count: int, seed: int = 0, prefix: str | None = None,
             scene.description = f"{kind} case: {why}"
             scenes.append(scene)
     return scenes
+
+
+def packed_grid(size, overlap: float, rotation=None, mesh: str | None = None, n: int = 3,
+                centre=(0.5, 0.0)) -> Scene:
+    """An n x n grid of one block on the table, neighbours ``overlap`` metres into each other (no jitter).
+
+    As in the prior work's packed coordination cases: the block (``size``, turned by the axis-aligned
+    ``rotation``) stands with its lowest face on the table; the pitch along x and y is its extent
+    along that axis less ``overlap``. ``mesh`` gives a mesh file of the block instead of the project's
+    cuboid. The middle block is the target.
+    """
+    from iosg_cli.scene.mesh_frames import matrix_to_quaternion
+    from iosg_cli.scene.schema import JitterSpec
+
+    rot = np.eye(3) if rotation is None else np.asarray(rotation, dtype=float)
+    extent = np.abs(rot) @ np.asarray(size, dtype=float)
+    kind = {"mesh": mesh} if mesh else {"shape": "cuboid", "size": tuple(float(s) for s in size)}
+    objects = []
+    for i in range(n):
+        for j in range(n):
+            middle = (i, j) == (n // 2, n // 2)
+            x = centre[0] + (i - n // 2) * (extent[0] - overlap)
+            y = centre[1] + (j - n // 2) * (extent[1] - overlap)
+            objects.append(ObjectSpec(name="target" if middle else f"block{i}{j}",
+                                      color=parse_color("red" if middle else "block"), target=middle,
+                                      position=(float(x), float(y), float(extent[2] / 2)),
+                                      quaternion=matrix_to_quaternion(rot), **kind))
+    return Scene(name=f"packed-{1000 * overlap:.2f}mm", objects=objects, jitter=JitterSpec(0.0, 0.0),
+                 description=f"{n} x {n} blocks {1000 * overlap:.2f} mm into each other")

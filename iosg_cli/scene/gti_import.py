@@ -13,7 +13,9 @@ simulator's frame (x in [-0.724, -0.276]: add 1.0 to land in ours) and the
 angles are Euler angles with R = Rx(a) * Ry(b) * Rz(c). The pose is that of
 the simulator's shape frame, whose axes are a signed permutation P of the mesh
 file's: world = R * P * v + t. P is recovered per mesh file from the cases
-themselves (``mesh_frames``) unless given or kept as the identity.
+themselves (``mesh_frames``) unless given or kept as the identity. A case's
+task (its success rule) is the one its file name says, else the one given
+(``case_tasks``). Mesh files must lie inside the mesh folder, links followed.
 """
 
 from __future__ import annotations
@@ -178,9 +180,54 @@ def choose_target(case: GtiCase, target: str | None) -> GtiObject:
     return coloured[0]
 
 
+TASK_IN_NAME = re.compile(r"(?<![a-z])(coordination|exploration|search[-_ ]?and[-_ ]?grasp)(?![a-z])")
+
+
+def task_from_name(path: str | Path) -> str | None:
+    """The task a case's file name says (``coordination-03.txt``, ``exploration-10-obj.txt``), else None.
+
+    A name that says two different tasks says none.
+    """
+    found = {re.sub(r"[-_ ]", "", m.group(1)) for m in TASK_IN_NAME.finditer(Path(path).stem.lower())}
+    found = {"search-and-grasp" if t == "searchandgrasp" else t for t in found}
+    return found.pop() if len(found) == 1 else None
+
+
+def _some(paths: list[Path], shown: int = 3) -> str:
+    names = ", ".join(p.name for p in paths[:shown])
+    return names + (f" and {len(paths) - shown} more" if len(paths) > shown else "")
+
+
+def case_tasks(cases: list[GtiCase], task: str | None) -> list[str]:
+    """Each case's task: the one its file name says, else ``task`` (--task), which must not contradict a name.
+
+    A case whose name says no task needs ``task``: it decides which success rule the case is judged by.
+    """
+    if task is not None and task not in TASKS:
+        raise SceneError(f"unknown task {quote(task)}", source="--task", fix=f"use one of: {', '.join(TASKS)}")
+    named = [task_from_name(case.path) for case in cases]
+    if task is None:
+        silent = [case.path for case, t in zip(cases, named) if t is None]
+        if silent:
+            raise SceneError(f"needed: the file name{'s' if len(silent) > 1 else ''} of {_some(silent)} "
+                             f"{'do' if len(silent) > 1 else 'does'} not say the task", source="--task",
+                             fix=f"pass --task ({', '.join(TASKS)}), the task the cases are judged by, or name the "
+                                 "case files coordination-*.txt / exploration-*.txt")
+        return [t for t in named if t is not None]
+    clash = [(case.path, t) for case, t in zip(cases, named) if t is not None and t != task]
+    if clash:
+        said = ", ".join(f"{path.name} says {t}" for path, t in clash[:3])
+        more = f" and {len(clash) - 3} more" if len(clash) > 3 else ""
+        raise SceneError(f"{task} contradicts the case file name{'s' if len(clash) > 1 else ''}: {said}{more}",
+                         source="--task",
+                         fix="leave --task out to take each case's task from its name, or import the cases of "
+                             "each task in a call of their own")
+    return [task] * len(cases)
+
+
 @dataclass
 class ImportOptions:
-    task: str = "coordination"
+    task: str | None = None               # None: from each case's file name (see ``case_tasks``)
     target: str | None = None
     mesh_scale: float = 1.0
     mesh_frames: tuple[str, ...] = ()     # "MESH=ROTATION" overrides
@@ -194,13 +241,15 @@ class GtiImport:
     frames: FrameResult
     mesh_files: list[Path]
     texts: list[str] = field(default_factory=list)    # each scene's YAML, checked by the scene loader
+    tasks_from_names: bool = False                    # each scene's task was taken from its case's file name
 
 
 def mesh_files(cases: list[GtiCase], mesh_dir: str | Path) -> list[Path]:
-    """The mesh files the cases use (checked to exist), in order of first use."""
+    """The mesh files the cases use (checked to exist, and to lie inside ``mesh_dir`` once links are followed)."""
     mesh_dir = Path(mesh_dir)
     if not mesh_dir.is_dir():
         raise SceneError("mesh folder not found", source=str(mesh_dir), fix="pass --mesh-dir with the block meshes")
+    root = mesh_dir.resolve()
     found: list[Path] = []
     for case in cases:
         for o in case.objects:
@@ -210,6 +259,12 @@ def mesh_files(cases: list[GtiCase], mesh_dir: str | Path) -> list[Path]:
                 raise SceneError(f"mesh {quote(o.mesh)} not found in {mesh_dir}", source=str(case.path),
                                  field=f"line {o.line}",
                                  fix="pass --mesh-dir with the folder that holds the case's mesh files")
+            real = path.resolve()
+            if not real.is_relative_to(root):
+                raise SceneError(f"mesh {quote(o.mesh)} is a link to {quote(str(real), 400)}, outside --mesh-dir "
+                                 f"{mesh_dir}", source=str(case.path), field=f"line {o.line}",
+                                 fix="copy the mesh file into --mesh-dir, or pass the folder that holds it as "
+                                     "--mesh-dir")
             if path not in found:
                 found.append(path)
     return found
@@ -358,8 +413,7 @@ def import_gti_cases(cases: list[GtiCase], mesh_dir: str | Path, options: Import
     options = options or ImportOptions()
     mesh_dir = Path(mesh_dir)
     scale = check_mesh_scale(options.mesh_scale)
-    if options.task not in TASKS:
-        raise SceneError(f"unknown task {quote(options.task)}", source="--task", fix=f"use one of: {', '.join(TASKS)}")
+    tasks = case_tasks(cases, options.task)
     files = mesh_files(cases, mesh_dir)
     targets = [choose_target(case, options.target) for case in cases]
     given = _given_frames(options.mesh_frames, cases, mesh_dir, scale)
@@ -367,8 +421,8 @@ def import_gti_cases(cases: list[GtiCase], mesh_dir: str | Path, options: Import
     keys = [[_mesh_key(mesh_dir / o.mesh, scale) for o in case.objects] for case in cases]
     # every scene passes the loader's checks (the rotations do not change that) before any mesh is prepared
     identity = FrameResult()
-    for case, target, case_keys, out_dir in zip(cases, targets, keys, out_dirs):
-        scene_text(_scene(case, target, case_keys, identity, mesh_dir, scale, options.task, out_dir), case, out_dir)
+    for case, target, case_keys, out_dir, task in zip(cases, targets, keys, out_dirs, tasks):
+        scene_text(_scene(case, target, case_keys, identity, mesh_dir, scale, task, out_dir), case, out_dir)
     shapes, placed = {}, []
     for case, case_keys in zip(cases, keys):
         for k, (o, key) in enumerate(zip(case.objects, case_keys)):
@@ -378,10 +432,10 @@ def import_gti_cases(cases: list[GtiCase], mesh_dir: str | Path, options: Import
             placed.append(PlacedObject(str(case.path), _object_name(case, o, k), key,
                                        np.array([x + X_OFFSET, y, z]), euler_xyz_matrix(*o.angles)))
     frames = recover_frames(shapes, placed, given, recover=not options.as_is, config=options.frames)
-    scenes = [_scene(case, target, case_keys, frames, mesh_dir, scale, options.task, out_dir)
-              for case, target, case_keys, out_dir in zip(cases, targets, keys, out_dirs)]
+    scenes = [_scene(case, target, case_keys, frames, mesh_dir, scale, task, out_dir)
+              for case, target, case_keys, out_dir, task in zip(cases, targets, keys, out_dirs, tasks)]
     texts = [scene_text(scene, case, out_dir) for scene, case, out_dir in zip(scenes, cases, out_dirs)]
-    return GtiImport(scenes, frames, files, texts)
+    return GtiImport(scenes, frames, files, texts, tasks_from_names=options.task is None)
 
 
 def _scene(case: GtiCase, target: GtiObject, keys: list[str], frames: FrameResult, mesh_dir: Path, scale: float,
@@ -414,10 +468,13 @@ def _object_name(case: GtiCase, o: GtiObject, k: int) -> str:
     return f"{o.label}{k}" if case.format == "gti" else f"object{k}"
 
 
-def gti_scene(case: str | Path, mesh_dir: str | Path, task: str = "coordination", name: str | None = None,
+def gti_scene(case: str | Path, mesh_dir: str | Path, task: str | None = None, name: str | None = None,
               target: str | None = None, out_dir: str | Path | None = None, mesh_scale: float = 1.0,
               mesh_frames: tuple[str, ...] = (), as_is: bool = False) -> Scene:
-    """Convert one case file into a Scene (mesh paths relative to ``out_dir`` when given)."""
+    """Convert one case file into a Scene (mesh paths relative to ``out_dir`` when given).
+
+    ``task`` None: the task the file name says (``case_tasks``).
+    """
     options = ImportOptions(task=task, target=target, mesh_scale=mesh_scale, mesh_frames=tuple(mesh_frames),
                             as_is=as_is)
     if not Path(mesh_dir).is_dir():

@@ -71,13 +71,85 @@ def last_checkpoint(run_dir: Path) -> Path | None:
     return folder
 
 
+def checkpoint_fix(folder: Path) -> str:
+    """What to do about a damaged file of the checkpoint ``folder`` (an earlier checkpoint named when there is one)."""
+    earlier = sorted(p.name for p in folder.parent.iterdir()
+                     if p.is_dir() and p.name.isdigit() and p.name < folder.name)
+    text = "restore the file from a backup"
+    if earlier:
+        text += (f", resume from the earlier checkpoint {earlier[-1]} (write {earlier[-1]} into "
+                 f"{folder.parent / 'last'} and rerun the same command)")
+    return text + ", or train into a new --run folder"
+
+
+def damaged(path: Path, problem: str) -> IosgError:
+    """The error for a file of a run checkpoint (``path`` lies in checkpoints/<step>/) that cannot be used."""
+    folder = Path(path).parent
+    while not folder.name.isdigit() and folder.parent != folder:
+        folder = folder.parent
+    return IosgError(f"the checkpoint file is {problem}", source=str(path), fix=checkpoint_fix(folder))
+
+
+def read_tensors(path: Path) -> dict:
+    """A checkpoint's safetensors file; a missing or damaged one is a clear error."""
+    from safetensors import SafetensorError
+
+    if not Path(path).is_file():
+        raise damaged(path, "missing")
+    try:
+        return load_file(str(path))
+    except (SafetensorError, OSError, ValueError) as exc:
+        raise damaged(path, f"truncated or corrupt ({exc})") from None
+
+
+def read_state(path: Path) -> dict:
+    """A checkpoint's JSON file (a JSON object); a missing or damaged one is a clear error."""
+    if not Path(path).is_file():
+        raise damaged(path, "missing")
+    try:
+        state = json.loads(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise damaged(path, f"not valid JSON ({exc})") from None
+    if not isinstance(state, dict):
+        raise damaged(path, f"a JSON {type(state).__name__}, not an object")
+    return state
+
+
 def restore_optimizer(folder: Path, optimizer: torch.optim.Optimizer) -> dict:
     """Load optimizer and RNG state; returns the trainer state (step, numpy RNG, history)."""
-    state = json.loads((folder / "trainer_state.json").read_text())
-    tensors = load_file(str(folder / "optimizer.safetensors"))
-    load_optimizer_state(optimizer, tensors, state.pop("optimizer"))
-    torch.set_rng_state(tensors["rng.torch"])
+    state = read_state(folder / "trainer_state.json")
+    tensors = read_tensors(folder / "optimizer.safetensors")
+    if "optimizer" not in state:
+        raise damaged(folder / "trainer_state.json", "incomplete: it lacks 'optimizer'")
+    if "rng.torch" not in tensors:
+        raise damaged(folder / "optimizer.safetensors", "incomplete: it lacks 'rng.torch'")
+    restore_optimizer_state(optimizer, tensors, state.pop("optimizer"), folder / "optimizer.safetensors",
+                            folder / "trainer_state.json")
+    try:
+        torch.set_rng_state(tensors["rng.torch"])
+    except (RuntimeError, TypeError) as exc:
+        raise damaged(folder / "optimizer.safetensors", f"damaged: 'rng.torch' is no RNG state ({exc})") from None
     return state
+
+
+def restore_optimizer_state(optimizer: torch.optim.Optimizer, tensors: dict, scalars, tensor_file: Path,
+                            scalar_file: Path) -> None:
+    """``load_optimizer_state``, with state that does not fit the optimizer named as the damaged files."""
+    try:
+        load_optimizer_state(optimizer, tensors, scalars)
+        _check_shapes(optimizer)
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError, RuntimeError) as exc:
+        raise damaged(tensor_file, f"not the optimizer state of this model, or {scalar_file.name} is damaged "
+                                   f"({type(exc).__name__}: {exc})") from None
+
+
+def _check_shapes(optimizer: torch.optim.Optimizer) -> None:
+    """Every per-parameter tensor of the optimizer's state (Adam's moments) has its parameter's shape."""
+    params = [p for group in optimizer.param_groups for p in group["params"]]
+    for param in params:
+        for name, value in optimizer.state.get(param, {}).items():
+            if torch.is_tensor(value) and value.dim() > 0 and value.shape != param.shape:
+                raise ValueError(f"{name} has shape {tuple(value.shape)}, its parameter {tuple(param.shape)}")
 
 
 def load_optimizer_state(optimizer: torch.optim.Optimizer, tensors: dict, scalars: dict) -> None:

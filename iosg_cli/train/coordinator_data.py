@@ -31,6 +31,10 @@ KEYS = ("features", "crops", "labels", "iteration")
 N_FEATURES = 5
 
 
+NOT_A_RUN_PART = ("move this part file out of the folder (the other parts still load); part files come from "
+                  "'iosg train-dqn --run RUN', which writes them into RUN/coordinator")
+
+
 def part_name(iteration: int) -> str:
     return f"part-{int(iteration):08d}.npz"
 
@@ -76,17 +80,17 @@ def read_part(path: Path) -> dict[str, np.ndarray]:
     n = f.shape[0] if f.ndim >= 1 else -1
     if f.ndim != 2 or f.shape[1] != N_FEATURES or not np.issubdtype(f.dtype, np.floating):
         raise IosgError(f"features must be float (N, {N_FEATURES}), got {f.dtype} {f.shape}", source=str(path),
-                        field="features", fix="record samples with CoordinatorRecorder")
+                        field="features", fix=NOT_A_RUN_PART)
     if c.ndim != 3 or c.shape[0] != n or c.shape[1] != c.shape[2] or not np.issubdtype(c.dtype, np.floating):
         raise IosgError(f"crops must be float (N, S, S) with N = {n}, got {c.dtype} {c.shape}", source=str(path),
-                        field="crops", fix="record samples with CoordinatorRecorder")
+                        field="crops", fix=NOT_A_RUN_PART)
     for key, arr in (("labels", y), ("iteration", it)):
         if arr.shape != (n,) or not (np.issubdtype(arr.dtype, np.integer) or arr.dtype == bool):
             raise IosgError(f"{key} must be integer (N,) with N = {n}, got {arr.dtype} {arr.shape}",
-                            source=str(path), field=key, fix="record samples with CoordinatorRecorder")
+                            source=str(path), field=key, fix=NOT_A_RUN_PART)
     if not np.isin(y, (0, 1)).all():
         raise IosgError("labels must be 0 or 1", source=str(path), field="labels",
-                        fix="record samples with CoordinatorRecorder")
+                        fix=NOT_A_RUN_PART)
     for key, arr in (("features", f), ("crops", c)):
         if not np.isfinite(arr).all():
             raise IosgError(f"{key} hold NaN or infinite values", source=str(path), field=key,
@@ -203,7 +207,8 @@ class CoordinatorRecorder:
         path = self.folder / part_name(last)
         if path.exists():
             raise _fail(path, "a part file for this iteration already exists (parts are never overwritten)",
-                        fix="open the recorder with resume_iteration set to the resumed checkpoint's iteration")
+                        fix=f"move it out of {self.folder} and rerun 'iosg train-dqn --run {self.folder.parent}' "
+                            f"(a resumed run records the grasps after its checkpoint again)")
         atomic_write_bytes(path, _npz_bytes({
             "features": np.stack(self._features), "crops": np.stack(self._crops),
             "labels": np.asarray(self._labels, np.uint8), "iteration": np.asarray(self._iterations, np.int64)}))

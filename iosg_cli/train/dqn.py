@@ -537,37 +537,24 @@ class DQNTrainer:
 
     def restore(self, folder: Path) -> None:
         """Continue from a checkpoint folder exactly (models, optimisers, replay, RNGs, schedule)."""
-        from safetensors.torch import load_file
-
         from iosg_cli.models.checkpoint import load_checkpoint
-        from iosg_cli.models.coordinator import CoordinatorModel
         from iosg_cli.models.dqn import DQNModel
-        from iosg_cli.train.checkpoints import load_optimizer_state, restore_optimizer
+        from iosg_cli.train.checkpoints import damaged, read_tensors, restore_optimizer
         from iosg_cli.train.coordinator_data import CoordinatorRecorder, load_samples
         from iosg_cli.train.replay import PrioritizedReplay
 
-        self.model.load_state_dict(load_checkpoint(folder / "dqn", "iosg-dqn", DQNModel).state_dict())
-        self.target.load_state_dict(load_file(str(folder / "target_dqn.safetensors")))
+        try:
+            self.model.load_state_dict(load_checkpoint(folder / "dqn", "iosg-dqn", DQNModel).state_dict())
+        except RuntimeError as exc:
+            raise damaged(folder / "dqn" / "config.json", f"not the DQN of this run's training config "
+                                                         f"({str(exc).splitlines()[0]})") from None
+        _load_safetensors(self.target, folder / "target_dqn.safetensors")
         state = restore_optimizer(folder, self.optimizer)
-        for variant in state.get("coordinators", []):
-            sub = folder / BUNDLE_FOLDERS[variant]
-            model = load_checkpoint(sub, "iosg-coordinator", CoordinatorModel).to(self.device)
-            self.coordinators[variant] = model
-            opt = torch.optim.Adam(model.parameters(), lr=self.config.coordinator.lr)
-            load_optimizer_state(opt, load_file(str(folder / f"optimizer_{variant}.safetensors")),
-                                 json.loads((folder / f"optimizer_{variant}.json").read_text()))
-            self.coord_optimizers[variant] = opt
+        torch_rng = read_tensors(folder / "optimizer.safetensors")["rng.torch"]
+        for variant in _state_list(state, "coordinators", folder):
+            self._restore_coordinator(folder, variant)
         self.replay = PrioritizedReplay.load(folder / "replay.npz")
-        self.iteration, self.episode = int(state["iteration"]), int(state["episode"])
-        self.stage_index, self.stage_start = int(state["stage_index"]), int(state["stage_start"])
-        _set_rng_state(self.rng, state["rng"])
-        self.grasp_window = deque(state["grasp_window"], maxlen=WINDOW)
-        self.coord_window = deque(state["coord_window"], maxlen=WINDOW)
-        self.normalised = bool(state.get("normalised", False))
-        self.updates = int(state.get("updates", 0))
-        self.saved_actors = int(state.get("actors", 0))
-        self.wall_before, self._wall_start = float(state.get("wall_seconds", 0.0)), time.perf_counter()
-        self.last_checkpoint = self.iteration
+        self._restore_state(state, folder / "trainer_state.json")
         self.recorder = CoordinatorRecorder(self.run_dir, resume_iteration=self.iteration)
         try:
             samples = load_samples(self.run_dir, up_to_iteration=self.iteration)
@@ -576,8 +563,43 @@ class DQNTrainer:
         except IosgError:
             self.coord_samples = {"features": [], "crops": [], "labels": []}
         _truncate_log(self.run_dir / "log.csv", self.iteration)
-        torch.set_rng_state(load_file(str(folder / "optimizer.safetensors"))["rng.torch"])   # last: building
-                                                                   # the models above drew from it
+        torch.set_rng_state(torch_rng)            # last: building the models above drew from it
+
+    def _restore_coordinator(self, folder: Path, variant: str) -> None:
+        """One coordinator of a checkpoint and its optimiser."""
+        from iosg_cli.models.checkpoint import load_checkpoint
+        from iosg_cli.models.coordinator import CoordinatorModel
+        from iosg_cli.train.checkpoints import damaged, read_state, read_tensors, restore_optimizer_state
+
+        if variant not in BUNDLE_FOLDERS:
+            raise damaged(folder / "trainer_state.json", f"damaged: it lists an unknown coordinator {variant!r}")
+        model = load_checkpoint(folder / BUNDLE_FOLDERS[variant], "iosg-coordinator", CoordinatorModel).to(self.device)
+        self.coordinators[variant] = model
+        opt = torch.optim.Adam(model.parameters(), lr=self.config.coordinator.lr)
+        tensors = folder / f"optimizer_{variant}.safetensors"
+        scalars = folder / f"optimizer_{variant}.json"
+        restore_optimizer_state(opt, read_tensors(tensors), read_state(scalars), tensors, scalars)
+        self.coord_optimizers[variant] = opt
+
+    def _restore_state(self, state: dict, source: Path) -> None:
+        """The schedule, windows, counters and numpy RNG from trainer_state.json."""
+        from iosg_cli.train.checkpoints import damaged
+
+        try:
+            self.iteration, self.episode = int(state["iteration"]), int(state["episode"])
+            self.stage_index, self.stage_start = int(state["stage_index"]), int(state["stage_start"])
+            _set_rng_state(self.rng, state["rng"])
+            self.grasp_window = deque(state["grasp_window"], maxlen=WINDOW)
+            self.coord_window = deque(state["coord_window"], maxlen=WINDOW)
+            self.normalised = bool(state.get("normalised", False))
+            self.updates = int(state.get("updates", 0))
+            self.saved_actors = int(state.get("actors", 0))
+            self.wall_before, self._wall_start = float(state.get("wall_seconds", 0.0)), time.perf_counter()
+        except KeyError as exc:
+            raise damaged(source, f"incomplete: it lacks {exc}") from None
+        except (TypeError, ValueError) as exc:
+            raise damaged(source, f"damaged ({type(exc).__name__}: {exc})") from None
+        self.last_checkpoint = self.iteration
 
     # ------------------------------------------------------------ reports
     def wall_seconds(self) -> float:
@@ -603,6 +625,25 @@ class DQNTrainer:
         from iosg_cli.train.plots import dqn_curves
 
         return dqn_curves(read_log(self.run_dir / "log.csv"), self.run_dir / "curves.png", WINDOW)
+
+
+def _load_safetensors(model: torch.nn.Module, path: Path) -> None:
+    """A checkpoint's safetensors weights into ``model``; missing, damaged or unfitting ones are a clear error."""
+    from iosg_cli.train.checkpoints import damaged, read_tensors
+
+    try:
+        model.load_state_dict(read_tensors(path))
+    except RuntimeError as exc:
+        raise damaged(path, f"not weights of this model ({str(exc).splitlines()[0]})") from None
+
+
+def _state_list(state: dict, key: str, folder: Path) -> list:
+    from iosg_cli.train.checkpoints import damaged
+
+    value = state.get(key, [])
+    if not isinstance(value, list):
+        raise damaged(folder / "trainer_state.json", f"damaged: {key} is not a list")
+    return value
 
 
 def set_normalisation(model, mean: np.ndarray, std: np.ndarray) -> None:
@@ -636,15 +677,15 @@ def _truncate_log(path: Path, iteration: int) -> None:
 RUN_MARKER = "iosg-run.json"
 
 
-def prepare_run(run_dir: str | Path, config: DQNTrainConfig | None, seed: int | None, config_given: bool):
-    """The config and seed of a run folder: a new run records them; a resumed run keeps its own.
+def _run_settings(run: Path, config: DQNTrainConfig | None, seed: int | None, config_given: bool):
+    """(config, seed, new) of a run folder, checked; writes nothing.
 
     A folder that exists, is not empty and was not made by ``iosg train-dqn`` is refused;
     so is a resumed run given a different config or seed.
     """
+    from iosg_cli.run_lock import contents
     from iosg_cli.train.dqn_config import check_config, config_from_dict, load_config
 
-    run = Path(run_dir)
     marker = run / RUN_MARKER
     if run.exists() and not run.is_dir():
         raise IosgError("the run folder is a file", source=str(run), fix="give a folder path for --run")
@@ -662,16 +703,40 @@ def prepare_run(run_dir: str | Path, config: DQNTrainConfig | None, seed: int | 
         if seed is not None and seed != saved_seed:
             raise IosgError(f"this run was started with --seed {saved_seed}", source=str(marker), field="seed",
                             fix=f"resume with --seed {saved_seed}, or train into a new --run folder")
-        return saved, saved_seed
-    if run.is_dir() and any(run.iterdir()):
+        return saved, saved_seed, False
+    if run.is_dir() and contents(run):
         raise IosgError("the run folder exists and was not made by 'iosg train-dqn'", source=str(run),
                         fix="give a new or empty folder for --run (nothing in it is changed)")
     config = config or load_config()
     check_config(config)                     # everything it names exists, before the folder is claimed
-    run.mkdir(parents=True, exist_ok=True)
-    seed = 0 if seed is None else seed
-    atomic_write_json(marker, {"kind": "train-dqn", "seed": seed, "config": config.to_dict()})
+    return config, 0 if seed is None else seed, True
+
+
+def prepare_run(run_dir: str | Path, config: DQNTrainConfig | None, seed: int | None, config_given: bool):
+    """The config and seed of a run folder: a new run records them; a resumed run keeps its own.
+
+    Refusals as in ``_run_settings``; call it holding the folder's lock (``claimed_run`` does both).
+    """
+    run = Path(run_dir)
+    config, seed, new = _run_settings(run, config, seed, config_given)
+    if new:
+        run.mkdir(parents=True, exist_ok=True)
+        atomic_write_json(run / RUN_MARKER, {"kind": "train-dqn", "seed": seed, "config": config.to_dict()})
     return config, seed
+
+
+@contextmanager
+def claimed_run(run_dir: str | Path, config: DQNTrainConfig | None, seed: int | None, config_given: bool):
+    """The run folder locked by this process for the block, and prepared: yields (config, seed).
+
+    Refusals (a foreign folder, changed options) come before anything is written; a folder another
+    process trains in is refused naming it (``run_lock``).
+    """
+    from iosg_cli.run_lock import folder_lock
+
+    _run_settings(Path(run_dir), config, seed, config_given)
+    with folder_lock(run_dir, "train-dqn"):
+        yield prepare_run(run_dir, config, seed, config_given)
 
 
 def train_dqn(run_dir: str | Path, config: DQNTrainConfig, seed: int = 0, device: str = "cpu", resume: bool = True,
@@ -680,7 +745,14 @@ def train_dqn(run_dir: str | Path, config: DQNTrainConfig, seed: int = 0, device
     """Train (or resume) a run; returns the summary (also written to summary.json).
 
     ``actors`` > 0: Ape-X-style actors (``actor_learner``) on ``executor`` (an ``ExecutorConfig``; default:
-    ``actors`` local processes)."""
+    ``actors`` local processes). The run folder is locked for the run (``run_lock``)."""
+    from iosg_cli.run_lock import folder_lock
+
+    with folder_lock(run_dir, "train-dqn"):
+        return _train(run_dir, config, seed, device, resume, max_iterations, progress, actors, executor, alpha)
+
+
+def _train(run_dir, config, seed, device, resume, max_iterations, progress, actors, executor, alpha) -> dict:
     from iosg_cli.train.checkpoints import last_checkpoint
     from iosg_cli.train.coordinator_data import CoordinatorRecorder
 

@@ -181,7 +181,7 @@ def check_config(cfg: DQNTrainConfig, source: str = "training config", base: Pat
     try:
         DQNConfig(**cfg.dqn).validate()
     except (TypeError, ValueError) as exc:
-        raise IosgError(f"bad DQN settings: {exc}", source=source, field="dqn", fix="see DQNConfig") from None
+        raise IosgError(f"bad DQN settings: {exc}", source=source, field="dqn", fix="correct that value in the dqn: section (the shipped dqn_default.yaml shows valid settings)") from None
     for field_name, registry, name in (("similarity", SIMILARITY, cfg.similarity), ("segmenter", SEGMENTERS,
                                                                                     cfg.segmenter)):
         try:

@@ -178,11 +178,105 @@ def n_way_accuracy(model: TSN, objects: list[ObjectCrops], ways: int, episodes: 
     return result.to_dict()
 
 
-def train_tsn(data_dir: str | Path, run_dir: str | Path, model_config: TSNConfig, cfg: TSNTrainConfig,
-              progress: Callable[[int, dict], None] | None = None, resume: bool = True) -> dict:
-    """Train (or resume) a TSN; checkpoints every ``checkpoint_every`` steps; returns the history."""
-    torch.set_num_threads(cfg.threads)
+RUN_FILE = "run.json"
+OPTIONS = {"input_mode": "--input", "loss": "--loss", "arch": "--arch", "width": "--width", "lr": "--lr",
+           "objects_per_episode": "--objects-per-episode", "colour_drop": "--colour-drop",
+           "colour_neighbours": "--colour-neighbours", "leave_out": "--leave-out", "seed": "--seed",
+           "checkpoint_every": "--checkpoint-every"}
+FREE = ("steps", "threads", "checkpoint_every", "val_every")   # a resumed run may change these: same weights
+
+
+def _run_record(run_dir: Path) -> dict | None:
+    """The run's run.json when ``iosg train-tsn`` wrote it; None when there is none or another program did."""
+    path = run_dir / RUN_FILE
+    if not path.is_file():
+        return None
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise IosgError(f"the run's {RUN_FILE} is damaged ({exc})", source=str(path),
+                        fix="restore it, or train into a new --run folder") from None
+    if not isinstance(record, dict):
+        return None
+    made = record.get("command") == "train-tsn" or (isinstance(record.get("model"), dict)   # or by an earlier
+                                                     and isinstance(record.get("train"), dict))  # version of it
+    return record if made else None
+
+
+def check_run_folder(run_dir: Path) -> None:
+    """Refuse a run folder that is a file, or exists, is not empty and was not made by ``iosg train-tsn``."""
+    from iosg_cli.run_lock import contents
+
+    if run_dir.exists() and not run_dir.is_dir():
+        raise IosgError("the run folder is a file", source=str(run_dir), fix="give a folder path for --run")
+    if run_dir.is_dir() and contents(run_dir) and _run_record(run_dir) is None:
+        held = ", ".join(sorted(e.name for e in contents(run_dir))[:5])
+        raise IosgError(f"the run folder exists and was not made by 'iosg train-tsn' (it holds {held})",
+                        source=str(run_dir), fix="give a new or empty run folder (nothing in this one is changed)")
+
+
+def _saved_train_config(last: Path) -> dict:
+    """The training settings recorded in a checkpoint (runs from before colour-neighbour episodes: none)."""
+    from iosg_cli.train.checkpoints import damaged, read_state
+
+    saved = read_state(last / "trainer_state.json").get("train_config")
+    if not isinstance(saved, dict):
+        raise damaged(last / "trainer_state.json", "incomplete: it lacks the training settings (train_config)")
+    saved.setdefault("colour_neighbours", 0.0)
+    return saved
+
+
+def resumed_settings(run_dir: str | Path) -> dict:
+    """The settings a resumed run keeps (its last checkpoint's model and training settings); {} for a new run."""
+    from iosg_cli.train.checkpoints import read_state
+
     run_dir = Path(run_dir)
+    if not run_dir.is_dir() or _run_record(run_dir) is None:
+        return {}
+    last = last_checkpoint(run_dir)
+    if last is None:
+        return {}
+    model = {k: v for k, v in read_state(last / "config.json").items() if k in OPTIONS}
+    return {**model, **_saved_train_config(last)}
+
+
+def _option_text(name: str, value) -> str:
+    if name == "leave_out":
+        return " ".join(f"--leave-out {v}" for v in value) or "no --leave-out"
+    return f"{OPTIONS[name]} {value}" if name in OPTIONS else f"{name} = {value!r}"
+
+
+def _refuse_changes(saved: dict, given: dict, source: Path) -> None:
+    """A resumed run continues with the settings it was started with: another value is refused, named."""
+    for name, old in saved.items():
+        new = given.get(name, old)
+        if name in FREE or name == "type" or _same(old, new):
+            continue
+        option = OPTIONS.get(name, name)
+        keep = (f"resume with {_option_text(name, old)} (or leave {option} out: a resumed run keeps its own)"
+                if old or name != "leave_out" else "resume without --leave-out")
+        raise IosgError(f"this run was started with {_option_text(name, old)}, not {_option_text(name, new)}",
+                        source=str(source), field=name, fix=f"{keep}, or train into a new --run folder")
+
+
+def _same(old, new) -> bool:
+    return (tuple(old) == tuple(new)) if isinstance(old, (list, tuple)) and isinstance(new, (list, tuple)) \
+        else old == new
+
+
+def check_run(run_dir: Path, model_config: TSNConfig, cfg: TSNTrainConfig, resume: bool) -> Path | None:
+    """Check the run folder (``check_run_folder``) and, resuming, the settings; the checkpoint to resume from."""
+    check_run_folder(run_dir)
+    last = last_checkpoint(run_dir) if resume else None
+    if last is not None:
+        saved_model = load_tsn(last).config.to_dict()          # checked as loading checks it
+        _refuse_changes(saved_model, model_config.to_dict(), last / "config.json")
+        _refuse_changes(_saved_train_config(last), asdict(cfg), last / "trainer_state.json")
+    return last
+
+
+def _splits(data_dir: str | Path, cfg: TSNTrainConfig) -> tuple[list, list]:
+    """The training and validation objects (without the left-out sources)."""
     train = load_split(data_dir, "train")
     try:
         val = load_split(data_dir, "val")
@@ -194,13 +288,51 @@ def train_tsn(data_dir: str | Path, run_dir: str | Path, model_config: TSNConfig
         if len(train) < 2:
             raise IosgError(f"leaving out {', '.join(cfg.leave_out)} leaves {len(train)} training object(s)",
                             source=str(data_dir), fix="leave out fewer sources")
-    last = last_checkpoint(run_dir) if resume else None
+    return train, val
+
+
+def train_tsn(data_dir: str | Path, run_dir: str | Path, model_config: TSNConfig, cfg: TSNTrainConfig,
+              progress: Callable[[int, dict], None] | None = None, resume: bool = True) -> dict:
+    """Train (or resume) a TSN; checkpoints every ``checkpoint_every`` steps, RUN/training_curve.png at the end;
+    returns the history.
+
+    The run folder is locked for the run (``run_lock``). A folder ``iosg train-tsn`` did not make, and a
+    resumed run given other settings (``FREE`` ones apart), are refused before anything is written (``check_run``).
+    """
+    from iosg_cli.run_lock import folder_lock
+    from iosg_cli.train.plots import training_curve
+
+    run_dir = Path(run_dir)
+    cfg = TSNTrainConfig(**{**asdict(cfg), "leave_out": tuple(cfg.leave_out)})
+    check_run(run_dir, model_config, cfg, resume)
+    torch.set_num_threads(cfg.threads)
+    train, val = _splits(data_dir, cfg)
+    with folder_lock(run_dir, "train-tsn"):
+        last = check_run(run_dir, model_config, cfg, resume)      # again, holding the folder
+        result = _train(data_dir, run_dir, model_config, cfg, train, val, last, progress)
+        training_curve(result["history"], run_dir / "training_curve.png")
+    return result
+
+
+def _restore(last: Path, optimizer, rng: np.random.Generator) -> tuple[int, list]:
+    """Optimiser and RNG state of a checkpoint; its step and history."""
+    from iosg_cli.train.checkpoints import damaged
+
+    state = restore_optimizer(last, optimizer)
+    try:
+        step, history = int(state["step"]), list(state["history"])
+        rng.bit_generator.state = state["numpy_rng"]
+    except KeyError as exc:
+        raise damaged(last / "trainer_state.json", f"incomplete: it lacks {exc}") from None
+    except (TypeError, ValueError) as exc:
+        raise damaged(last / "trainer_state.json", f"damaged ({type(exc).__name__}: {exc})") from None
+    return step, history
+
+
+def _train(data_dir, run_dir: Path, model_config: TSNConfig, cfg: TSNTrainConfig, train: list, val: list,
+           last: Path | None, progress) -> dict:
     if last is not None:
         model = load_tsn(last)
-        saved_cfg = json.loads((last / "trainer_state.json").read_text())["train_config"]
-        saved_cfg.setdefault("colour_neighbours", 0.0)       # runs from before colour-neighbour episodes
-        cfg = TSNTrainConfig(**{**saved_cfg, "steps": cfg.steps, "threads": cfg.threads})
-        cfg.leave_out = tuple(cfg.leave_out)
     else:
         torch.manual_seed(cfg.seed)
         model = TSN(**model_config.to_dict())
@@ -209,12 +341,9 @@ def train_tsn(data_dir: str | Path, run_dir: str | Path, model_config: TSNConfig
     rng = np.random.default_rng(cfg.seed)
     step, history = 0, []
     if last is not None:
-        state = restore_optimizer(last, optimizer)
-        step, history = state["step"], state["history"]
-        rng.bit_generator.state = state["numpy_rng"]
-    (run_dir).mkdir(parents=True, exist_ok=True)
-    atomic_write_json(run_dir / "run.json", {"model": model_config.to_dict(), "train": asdict(cfg),
-                                             "data": str(data_dir)})
+        step, history = _restore(last, optimizer, rng)
+    atomic_write_json(run_dir / RUN_FILE, {"command": "train-tsn", "model": model_config.to_dict(),
+                                           "train": asdict(cfg), "data": str(data_dir)})
     colours = mean_colours(train) if cfg.colour_neighbours > 0 else None
     t0 = time.perf_counter()
     while step < cfg.steps:

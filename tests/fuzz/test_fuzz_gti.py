@@ -22,7 +22,7 @@ from .strategies import (CLI_MESH_SCALES, DEGENERATE_TEXTS, MESH_FRAMES, MESH_SC
 pytestmark = pytest.mark.fuzz
 
 OPTION_NAMES = ["--target", "--mesh-scale", "--mesh-frame", "--task", "--out", "--mesh-dir"]
-TASK_VALUES = st.sampled_from(TASKS * 3 + ("coordinate", ""))
+TASK_VALUES = st.sampled_from(TASKS * 3 + (None, "coordinate", ""))
 
 
 @pytest.fixture(scope="module")
@@ -84,7 +84,7 @@ def test_iosg_scenes_import_gti(fuzz_root, gti_meshes, case, target, scale, fram
         out_dir.mkdir()
         out = out_dir / "scene.yaml"
         args = ["scenes", "import-gti", path, "--mesh-dir", gti_meshes, "--out", out, "--no-settle",
-                "--mesh-scale", scale]
+                "--mesh-scale", scale, "--task", "coordination"]
         if target is not None:
             args += ["--target", target]
         for frame in frames:

@@ -12,7 +12,7 @@ import pytest
 from iosg_cli.train.actor_learner import actor_exponent
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from support.runs import last_checkpoint as last, log_rows as rows, same_weights  # noqa: E402
+from support.runs import held_lock, last_checkpoint as last, log_rows as rows, same_weights, tree  # noqa: E402
 
 SMALL = """\
 similarity: oracle
@@ -93,6 +93,16 @@ def test_backend_without_actors_is_refused(tmp_path):
     res = iosg("train-dqn", "--run", str(tmp_path / "r"), "--backend", "ray")
     assert res.returncode != 0 and "--actors N" in res.stdout + res.stderr
     assert not (tmp_path / "r").exists()
+
+
+def test_an_actor_run_on_a_folder_another_process_writes_in_is_refused(tmp_path):
+    (tmp_path / "small.yaml").write_text(SMALL)
+    run = tmp_path / "run"
+    with held_lock(run) as holder:
+        before = tree(run)
+        res = iosg("train-dqn", "--run", str(run), "--config", str(tmp_path / "small.yaml"), "--actors", "2")
+        assert res.returncode == 2 and f"pid {holder.pid}" in res.stderr and "Traceback" not in res.stderr
+        assert "give another --run folder" in res.stderr and tree(run) == before     # no run.json, no log
 
 
 def test_actor_epsilons_spread_from_the_schedule_to_greedier():

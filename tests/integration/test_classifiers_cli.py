@@ -128,3 +128,49 @@ def test_refusals_leave_nothing_behind(run, tmp_path):
         res = iosg("eval-roc", *args, "--out", str(png))
         assert res.returncode == 2 and words in res.stderr, res.stderr
     assert not png.exists()
+
+
+def test_eval_roc_takes_bundles_train_dqn_runs_and_zoo_names(run, tmp_path):
+    """--model as the help promises: a bundle's coordinator/ (or --variant gti's gti-coordinator/) is scored."""
+    from iosg_cli.zoo.resolve import resolve_model
+
+    bundle = resolve_model("zoo:coordination-default")
+    dqn_run = tmp_path / "dqn-run"                       # a train-dqn run folder: checkpoints/<iteration>/ + last
+    shutil.copytree(bundle, dqn_run / "checkpoints" / "00000005")
+    (dqn_run / "checkpoints" / "last").write_text("00000005\n")
+    samples = load_samples(run)
+    png, js = tmp_path / "roc.png", tmp_path / "roc.json"
+    for model, variant, part in (("zoo:coordination-default", [], "coordinator"), (str(dqn_run), [], "coordinator"),
+                                 (str(dqn_run / "checkpoints" / "00000005"), ["--variant", "gti"], "gti-coordinator"),
+                                 ("zoo:coordination-default", ["--variant", "gti"], "gti-coordinator")):
+        res = iosg("eval-roc", "--data", str(run), "--model", model, *variant, "--out", str(png), "--json", str(js),
+                   "--min-grasps", "100")
+        assert res.returncode == 0, res.stderr
+        summary, net = json.loads(js.read_text()), load_coordinator(bundle / part)
+        assert summary["model"] == model and summary["variant"] == net.config.variant
+        assert summary["model_tau"] == pytest.approx(net.config.tau)
+        scores = score_samples(net, samples)
+        assert summary["auc"] == pytest.approx(auc(*roc_curve(scores, samples["labels"])[:2]), abs=1e-6)
+
+
+def test_eval_roc_refuses_a_missing_or_mismatched_variant(run, tmp_path):
+    from iosg_cli.zoo.resolve import resolve_model
+
+    bundle = resolve_model("zoo:coordination-default")
+    only_fa = tmp_path / "only-fa"
+    shutil.copytree(bundle / "coordinator", only_fa / "coordinator")
+    png = tmp_path / "roc.png"
+    for args, words in (
+            (["--model", str(only_fa), "--variant", "gti"], [f"{only_fa}: no gti-coordinator/config.json in the "
+                                                             "bundle", "OUT/gti-coordinator/", "'iosg'"]),
+            (["--model", str(bundle / "coordinator"), "--variant", "gti"], ["'iosg' coordinator, expected 'gti'"]),
+            (["--model", str(bundle), "--variant", "vpg"], ["--variant: unknown coordinator variant 'vpg'",
+                                                            "iosg, gti"]),
+            (["--model", str(tmp_path / "nowhere")], ["config.json not found"])):
+        res = iosg("eval-roc", "--data", str(run), *args, "--out", str(png), "--min-grasps", "100")
+        assert res.returncode == 2, res.stdout + res.stderr
+        assert all(w in res.stderr for w in words) and "fix:" in res.stderr and "Traceback" not in res.stderr, \
+            res.stderr
+    res = iosg("eval-roc", "--scores", str(tmp_path / "s.npz"), "--variant", "gti", "--out", str(png))
+    assert res.returncode == 2 and "--variant picks the coordinator of --model" in res.stderr
+    assert not png.exists()

@@ -130,7 +130,7 @@ def test_a_push_that_changed_nothing_is_not_repeated_on_the_same_scene(avoid):
     from iosg_cli.scene.loader import load_scene
     from iosg_cli.scene.shipped import shipped_root
 
-    policy = make_policy("iosg-coordinator", tau=2.0, avoid_failed=avoid)     # p_c <= 1 < tau: always pushes
+    policy = make_policy("iosg-coordinator", tau=1.0, avoid_failed=avoid)     # p_c < 1 = tau here: always pushes
     with TabletopEnv() as env:
         obs = env.reset(load_scene(shipped_root() / "coordination" / "coordination-01.yaml"), np.random.default_rng(0))
     policy.reset(TrialContext("coordination-01", "coordination", 5, np.random.default_rng(0)))

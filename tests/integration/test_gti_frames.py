@@ -82,6 +82,11 @@ def iosg(*args):
     return subprocess.run([sys.executable, "-m", "iosg_cli", *args], capture_output=True, text=True)
 
 
+def import_gti(*args):
+    """``iosg scenes import-gti`` on cases whose names say no task, as coordination cases."""
+    return iosg("scenes", "import-gti", "--task", "coordination", *args)
+
+
 def _matrix(spec: ObjectSpec) -> np.ndarray:
     quat = spec.quaternion if spec.quaternion is not None else pb.getQuaternionFromEuler(spec.orientation)
     return np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)
@@ -114,7 +119,7 @@ def exported(tmp_path_factory):
 @pytest.fixture(scope="module")
 def imported(exported):
     root, cases = exported
-    res = iosg("scenes", "import-gti", str(root / "cases"), "--mesh-dir", str(root / "meshes"),
+    res = import_gti(str(root / "cases"), "--mesh-dir", str(root / "meshes"),
                "--out", str(root / "scenes"), "--no-settle")
     assert res.returncode == 0, res.stderr
     return res, [load_scene(root / "scenes" / f"{scene.name}.yaml") for scene in cases]
@@ -147,7 +152,7 @@ def test_recovered_frames_reproduce_the_world_geometry(imported, exported):
 
 def test_as_is_import_gets_the_geometry_wrong_and_says_so(exported, tmp_path):
     root, cases = exported
-    res = iosg("scenes", "import-gti", str(root / "cases"), "--mesh-dir", str(root / "meshes"),
+    res = import_gti(str(root / "cases"), "--mesh-dir", str(root / "meshes"),
                "--out", str(tmp_path), "--no-settle", "--mesh-frame-as-is")
     assert res.returncode == 0, res.stderr
     wrong = 0
@@ -167,7 +172,7 @@ def test_a_given_mesh_frame_overrides_the_recovery(exported, tmp_path):
     quarter = np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1]]) @ q.T
     name = ",".join(("-" if row[np.nonzero(row)[0][0]] < 0 else "") + "xyz"[np.nonzero(row)[0][0]]
                     for row in quarter.astype(int))
-    res = iosg("scenes", "import-gti", str(root / "cases" / "arch-slab.txt"), "--mesh-dir", str(root / "meshes"),
+    res = import_gti(str(root / "cases" / "arch-slab.txt"), "--mesh-dir", str(root / "meshes"),
                "--out", str(tmp_path / "a.yaml"), "--no-settle", "--mesh-frame", f"{slab}={name}")
     assert res.returncode == 0, res.stderr
     assert "given" in res.stdout and "block2 and block4 interpenetrate" in res.stdout

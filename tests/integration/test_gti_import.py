@@ -15,6 +15,11 @@ def iosg(*args, **kw):
     return subprocess.run([sys.executable, "-m", "iosg_cli", *args], capture_output=True, text=True, **kw)
 
 
+def import_gti(*args, **kw):
+    """``iosg scenes import-gti`` on cases whose names say no task, as coordination cases."""
+    return iosg("scenes", "import-gti", "--task", "coordination", *args, **kw)
+
+
 @pytest.fixture
 def mesh_dir(tmp_path):
     meshes = tmp_path / "meshes"
@@ -36,7 +41,7 @@ def test_import_rotated_objects_footprints(tmp_path, mesh_dir):
         "block cube_mm.obj -0.40 0.10 0.02 0 0 0\n"
         "block bar.obj -0.60 0.12 0.02 1.5707963 0 0\n")      # rolled 90 deg about x: stands 4 cm tall
     out = tmp_path / "scene.yaml"
-    res = iosg("scenes", "import-gti", str(case), "--mesh-dir", str(mesh_dir), "--out", str(out))
+    res = import_gti(str(case), "--mesh-dir", str(mesh_dir), "--out", str(out))
     assert res.returncode == 0, res.stderr
     scene = load_scene(out)
     target = scene.target()
@@ -64,7 +69,7 @@ def test_imported_arch_keeps_its_opening(tmp_path, mesh_dir):
     case = tmp_path / "arch.txt"
     case.write_text("block arch.obj -0.5 0 0.025 0 0 0\nred bar.obj -0.5 0.2 0.015 0 0 0\n")
     out = tmp_path / "arch.yaml"
-    assert iosg("scenes", "import-gti", str(case), "--mesh-dir", str(mesh_dir), "--out", str(out),
+    assert import_gti(str(case), "--mesh-dir", str(mesh_dir), "--out", str(out),
                 "--no-settle").returncode == 0
     scene = load_scene(out)
     with TabletopEnv() as env:
@@ -80,7 +85,7 @@ def test_imported_arch_keeps_its_opening(tmp_path, mesh_dir):
 def test_import_errors_exit_non_zero(tmp_path, mesh_dir):
     case = tmp_path / "bad.txt"
     case.write_text("red nothere.obj -0.5 0 0.02 0 0 0\n")
-    res = iosg("scenes", "import-gti", str(case), "--mesh-dir", str(mesh_dir), "--out", str(tmp_path / "x.yaml"))
+    res = import_gti(str(case), "--mesh-dir", str(mesh_dir), "--out", str(tmp_path / "x.yaml"))
     assert res.returncode == 2
     assert "line 1" in res.stderr and "nothere.obj" in res.stderr and "fix:" in res.stderr
     assert not (tmp_path / "x.yaml").exists()
@@ -91,9 +96,9 @@ def test_vpg_case_with_target_line(tmp_path, mesh_dir):
     case.write_text("bar.obj 0.30 0.47 0.65 -0.55 -0.10 0.015 0 0 0\n"
                     "cube_mm.obj 0.88 0.35 0.33 -0.40 0.10 0.02 0 0 0.3\n")
     out = tmp_path / "vpg.yaml"
-    res = iosg("scenes", "import-gti", str(case), "--mesh-dir", str(mesh_dir), "--out", str(out), "--no-settle")
+    res = import_gti(str(case), "--mesh-dir", str(mesh_dir), "--out", str(out), "--no-settle")
     assert res.returncode == 2 and "does not mark its target" in res.stderr and not out.exists()
-    res = iosg("scenes", "import-gti", str(case), "--mesh-dir", str(mesh_dir), "--out", str(out), "--no-settle",
+    res = import_gti(str(case), "--mesh-dir", str(mesh_dir), "--out", str(out), "--no-settle",
                "--target", "2")
     assert res.returncode == 0, res.stderr
     scene = load_scene(out)
@@ -112,7 +117,7 @@ def test_report_lists_what_is_inconsistent(tmp_path, mesh_dir):
                     "block bar.obj -0.50 0.00 0.015 0 0 0\n"
                     "block bar.obj -0.50 0.03 0.015 0 0 0\n"           # 1 cm into the first bar
                     "block bar.obj -0.35 -0.12 0.008 0 0 0\n")         # 7 mm into the table
-    res = iosg("scenes", "import-gti", str(case), "--mesh-dir", str(mesh_dir), "--out", str(tmp_path / "s.yaml"),
+    res = import_gti(str(case), "--mesh-dir", str(mesh_dir), "--out", str(tmp_path / "s.yaml"),
                "--no-settle", "--mesh-frame-as-is")
     assert res.returncode == 0, res.stderr
     out = " ".join(res.stdout.split())
@@ -120,7 +125,7 @@ def test_report_lists_what_is_inconsistent(tmp_path, mesh_dir):
                  "block2 and block3 interpenetrate by 10.0 mm", "block4 reaches 7.0 mm into the table"):
         assert text in out
     # recovering instead turns the triangle's file frame over: it then stands on its base
-    res = iosg("scenes", "import-gti", str(case), "--mesh-dir", str(mesh_dir), "--out", str(tmp_path / "s.yaml"),
+    res = import_gti(str(case), "--mesh-dir", str(mesh_dir), "--out", str(tmp_path / "s.yaml"),
                "--no-settle")
     row = next(line for line in res.stdout.splitlines() if "tri.obj" in line)
     assert "recovered" in row and "identity" not in row and "rests on an edge" not in res.stdout
@@ -131,9 +136,32 @@ def test_a_side_touch_is_no_support(tmp_path, mesh_dir):
     case.write_text("block bar.obj -0.50 0.00 0.015 0 0 0\n"           # lying on the table, 3 cm high
                     "red cube_mm.obj -0.44 0.00 0.04 0 0 0\n"          # 2 cm up, its side against the bar's end
                     "block cube_mm.obj -0.50 0.00 0.05 0 0 0\n")       # on top of the bar: supported
-    res = iosg("scenes", "import-gti", str(case), "--mesh-dir", str(mesh_dir), "--out", str(tmp_path / "s.yaml"),
+    res = import_gti(str(case), "--mesh-dir", str(mesh_dir), "--out", str(tmp_path / "s.yaml"),
                "--no-settle", "--mesh-frame-as-is")
     assert res.returncode == 0, res.stderr
     out = " ".join(res.stdout.split())
     assert "red1 floats 20.0 mm above its support" in out
     assert "block2 floats" not in out and "interpenetrate" not in out
+
+
+def test_report_says_what_decides_an_ambiguous_frame(tmp_path, mesh_dir):
+    lone, bridge = tmp_path / "coordination-lone.txt", tmp_path / "coordination-bridge.txt"
+    lone.write_text("red bar.obj -0.5 0 0.015 0 0 0\n")          # alone on the table: could lie turned a quarter
+    bridge.write_text("block cube_mm.obj -0.545 0 0.02 0 0 0\n"   # the bar across two cubes 9 cm apart:
+                      "block cube_mm.obj -0.455 0 0.02 0 0 0\n"   # turned a quarter it would not reach them
+                      "red bar.obj -0.5 0 0.055 0 0 0\n")
+    res = iosg("scenes", "import-gti", str(lone), "--mesh-dir", str(mesh_dir), "--out", str(tmp_path / "a.yaml"),
+               "--no-settle")
+    assert res.returncode == 0, res.stderr
+    out = " ".join(res.stdout.split())
+    assert ("ambiguous: other rotations of bar.obj fit this case as well (the 'also fits' column). Importing all "
+            "the cases that use these meshes in one call (their folder) decides more frames than one case at a "
+            "time; or fix a rotation with --mesh-frame MESH=ROTATION.") in out
+    res = iosg("scenes", "import-gti", str(lone), str(bridge), "--mesh-dir", str(mesh_dir),
+               "--out", str(tmp_path / "both"), "--no-settle")
+    assert res.returncode == 0, res.stderr
+    row = next(line for line in res.stdout.splitlines() if "bar.obj" in line)
+    assert "identity" in row and "-y,x,z" not in row and "ambiguous" not in res.stdout
+    res = iosg("scenes", "import-gti", str(lone), "--mesh-dir", str(mesh_dir), "--out", str(tmp_path / "a.yaml"),
+               "--no-settle", "--mesh-frame", "bar.obj=identity")
+    assert res.returncode == 0 and "ambiguous" not in res.stdout, res.stderr

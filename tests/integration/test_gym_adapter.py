@@ -12,7 +12,8 @@ from gymnasium.utils.env_checker import check_env
 from iosg_cli.env import MotionOutcome, StepResult
 from iosg_cli.errors import IosgError, SceneError
 from iosg_cli.geometry import make_action, world_to_pixel
-from iosg_cli.gym_adapter import ENV_ID, ActionError, TabletopGymEnv, label_reward, target_moved
+from iosg_cli.gym_adapter import (ENV_ID, ActionError, ArgumentError, ClosedError, TabletopGymEnv, label_reward,
+                                  target_moved)
 from iosg_cli.scene.schema import ObjectSpec, Scene
 from iosg_cli.scene.shipped import shipped_scene_files
 from iosg_cli.sim.shapes import DEFAULT_SIZES
@@ -127,6 +128,41 @@ def test_out_of_range_actions_raise_a_clear_error():
         assert isinstance(ActionError("x"), ValueError)
     finally:
         env.close()
+
+
+def test_a_closed_env_and_bad_arguments_raise_gymnasium_style_errors():
+    env = gymnasium.make(ENV_ID, scenes=[one_block()], similarity=None)
+    with pytest.raises(ArgumentError, match=r"reset: options: options must be a dict, not list \['scene'\]") as err:
+        env.reset(options=["scene"])
+    assert "options={'scene': index or name}" in err.value.fix
+    env.reset(seed=0)
+    for action, field, text in [([0, np.inf, 1, 1], "r", "r = inf is not a finite number"),
+                                ([np.nan, 0, 1, 1], "primitive", "primitive = nan is not a finite number"),
+                                ([0, 0, -np.inf, 1], "i", "i = -inf is not a finite number"),
+                                ([0, 1e20, 1, 1], "r", "r = 100000000000000000000 is outside [0, 15]")]:
+        with pytest.raises(ActionError) as err:
+            env.step(np.array(action))
+        assert err.value.field == field and text in str(err.value) and "action_space" in err.value.fix
+    env.close()
+    env.close()                                                  # closing twice is harmless
+    for call in (lambda: env.step([1, 0, 10, 10]), lambda: env.reset(seed=1)):
+        with pytest.raises(gymnasium.error.ClosedEnvironmentError, match=r"after close\(\)") as err:
+            call()
+        assert isinstance(err.value, ClosedError) and "make a new environment" in err.value.fix
+    bare = TabletopGymEnv(scenes=[one_block()], similarity=None)
+    with pytest.raises(gymnasium.error.ResetNeeded, match=r"step\(\) before reset\(\)"):
+        bare.step([1, 0, 10, 10])
+    bare.close()
+    for kwargs, text in [({"scenes": 5}, "scenes: scenes must be a name, a path, a Scene or a list of them, not int 5"),
+                         ({"scenes": [one_block(), 3]}, "scenes: cannot use int 3 as a scene"),
+                         ({"reference_size": -3}, "reference_size: reference_size must be from 16 to 1024 pixels, "
+                                                  "not -3"),
+                         ({"reference_size": 2.5}, "reference_size: reference_size must be a whole number of pixels, "
+                                                  "not 2.5")]:
+        with pytest.raises(ArgumentError) as err:
+            gymnasium.make(ENV_ID, **{"scenes": [one_block()], "similarity": None, **kwargs})
+        assert str(err.value).startswith(text) and "fix:" in str(err.value) and "raised from" not in str(err.value)
+        assert isinstance(err.value, ValueError)
 
 
 def test_scenes_resolve_from_shipped_names_and_options_are_checked(tmp_path):

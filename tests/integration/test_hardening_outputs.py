@@ -275,3 +275,27 @@ def test_bracketed_names_and_paths_are_printed_as_written(tmp_path):
     assert f"in {(folder / 'shipped').resolve()}; nothing to download" in res.stdout, res.stdout
     res = iosg("zoo", "list", env=env)
     assert res.returncode == 0 and "[bold]tiny[/bold]" in res.stdout, res.stdout
+
+
+# ------------------------------------------------------------------ 7. fixes name commands, not internals
+def test_recorded_grasp_errors_say_which_command_to_run(tmp_path):
+    from iosg_cli.train.coordinator_data import CoordinatorRecorder
+
+    run = tmp_path / "run"
+    (run / "coordinator").mkdir(parents=True)
+    part = run / "coordinator" / "part-00000009.npz"
+    np.savez(part, features=np.zeros((3, 4), np.float32), crops=np.zeros((3, 8, 8), np.float16),
+             labels=np.zeros(3, np.uint8), iteration=np.arange(3))
+    res = iosg("train-classifiers", "--data", str(run), "--out", str(tmp_path / "out"))
+    refused(res, str(part), "features must be float (N, 5)", "move this part file out of the folder",
+            "'iosg train-dqn --run RUN'")
+    assert "CoordinatorRecorder" not in res.stderr and not (tmp_path / "out").exists()
+    part.unlink()
+    rec = CoordinatorRecorder(run)
+    rec.add(np.zeros(5), np.zeros((8, 8)), 1, 4)
+    other = CoordinatorRecorder(run)                        # a second writer's part for the same iterations
+    other.add(np.zeros(5), np.zeros((8, 8)), 0, 4)
+    other.flush()
+    with pytest.raises(IosgError) as info:
+        rec.flush()
+    assert f"rerun 'iosg train-dqn --run {run}'" in str(info.value) and "resume_iteration" not in str(info.value)

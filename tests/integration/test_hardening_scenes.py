@@ -250,8 +250,8 @@ def gti(tmp_path, mesh_folder):
         case = tmp_path / "c.txt"
         case.write_text(lines)
         out = tmp_path / "out.yaml"
-        res = iosg("scenes", "import-gti", str(case), "--mesh-dir", str(meshes), "--out", str(out), "--no-settle",
-                   *options)
+        res = iosg("scenes", "import-gti", "--task", "coordination", str(case), "--mesh-dir", str(meshes),
+                   "--out", str(out), "--no-settle", *options)
         assert "Traceback" not in res.stderr and not out.exists(), res.stderr
         return res, case
     return run

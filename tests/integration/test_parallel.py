@@ -64,6 +64,31 @@ def test_executor_config_refuses_bad_choices():
         ExecutorConfig("local", 2, "auto").validate()
 
 
+def test_a_ray_address_where_nothing_listens_fails_within_seconds(tmp_path):
+    import socket
+
+    with socket.socket() as sock:              # a port on this machine where nothing listens
+        sock.bind(("127.0.0.1", 0))
+        address = f"127.0.0.1:{sock.getsockname()[1]}"
+    started = time.monotonic()
+    with pytest.raises(IosgError) as err:
+        ExecutorConfig("ray", 2, address).validate()
+    assert time.monotonic() - started < 5
+    assert err.value.source == "--ray-address" and f"no Ray cluster answers at {address}" in err.value.message
+    assert "ray start --head" in err.value.fix and "leave --ray-address out" in err.value.fix
+    with pytest.raises(IosgError, match="'headnode' is not HOST:PORT"):
+        ExecutorConfig("ray", 1, "headnode").validate()
+    out = tmp_path / "r.json"
+    started = time.monotonic()
+    r = subprocess.run([sys.executable, "-m", "iosg_cli", "eval", "coordination-01", "--policy", "random", "--trials",
+                        "1", "--backend", "ray", "--ray-address", address, "--out", str(out)],
+                       capture_output=True, text=True, timeout=90)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert f"--ray-address: no Ray cluster answers at {address}" in r.stderr and "ray start --head" in r.stderr
+    assert "Traceback" not in r.stderr and not out.exists()
+    assert time.monotonic() - started < 30                 # interpreter start and importing Ray included
+
+
 def test_eval_with_an_unknown_backend_fails_clearly_and_writes_nothing(tmp_path):
     out = tmp_path / "r.json"
     r = iosg("eval", "coordination-01", "--backend", "dask", "--trials", "1", "--out", str(out))

@@ -1,5 +1,7 @@
 """Settling packed and overlapping scenes: gentle separation, an accurate settle report, untrusted settles."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -159,3 +161,81 @@ def test_a_few_objects_leaving_is_tolerated_but_counted():
     assert report.lost == 2 and report.n_objects == 5 and report.valid
     assert sorted(a.object for a in report.anomalies if a.kind == "left_workspace") == ["out0", "out1"]
     assert {name for name, _ in report.moved} == {"in0", "out0", "in1", "out1"}    # removed ones included
+
+
+NEARLY_CUBIC = (0.0501, 0.0501, 0.05)      # a prior work's cube: 0.1 mm wider than its 5 cm pitch
+
+
+def watched_load(scene: Scene) -> dict:
+    """Load as a trial does; how far each block moved (horizontally) from where it was placed and from
+    where the separation left it, and the fastest any block went at any step."""
+    separated, peak = {}, [0.0]
+
+    class Watched(TabletopEnv):
+        def _separate(self, report):
+            super()._separate(report)
+            separated.update({o.name: np.array(self.pose(b)[0][:2]) for b, o in self.objects.items()})
+
+    with Watched() as env:
+        step = env.p.stepSimulation
+
+        def stepping():
+            step()
+            peak[0] = max([peak[0]] + [float(np.linalg.norm(env.p.getBaseVelocity(b)[0])) for b in env.objects])
+
+        env.p.stepSimulation = stepping
+        report = env.load(scene, np.random.default_rng(0), reference=False)
+        rest = {o.name: np.array(env.pose(b)[0][:2]) for b, o in env.objects.items()}
+    assert set(rest) == {s.name for s in scene.objects}, report.anomalies
+    return {"valid": report.valid and not report.anomalies, "peak": peak[0],
+            "placed": max(float(np.linalg.norm(rest[s.name] - s.position[:2])) for s in scene.objects),
+            "dynamics": max(float(np.linalg.norm(rest[n] - separated[n])) for n in rest)}
+
+
+def test_the_prior_works_packed_grid_settles_in_place_in_every_imported_frame(tmp_path):
+    """The 3 x 3 grid at 5.0 cm pitch as a GTI case, its block's mesh file turned 8 of the 24 ways (all 24:
+    benchmarks/bench_settle.py)."""
+    from iosg_cli.scene.gti_export import _rotated_obj
+    from iosg_cli.scene.gti_import import ImportOptions, import_gti_cases, parse_gti_case
+    from iosg_cli.scene.mesh_frames import axis_rotations
+
+    meshes, cases = tmp_path / "meshes", []
+    meshes.mkdir()
+    for r, rot in list(enumerate(axis_rotations()))[::3]:
+        (meshes / f"cube-{r}.obj").write_text(_rotated_obj(watertight_obj("cuboid", NEARLY_CUBIC), rot.matrix))
+        case = tmp_path / f"coordination-{r}.txt"
+        case.write_text("".join(f"{'red' if (i, j) == (1, 1) else 'block'} cube-{r}.obj {-0.5 + 0.05 * (i - 1):.2f} "
+                                f"{0.05 * (j - 1):.2f} 0.025 0 0 0\n" for i in range(3) for j in range(3)))
+        cases.append(parse_gti_case(case))
+    imported = import_gti_cases(cases, meshes, ImportOptions())
+    worst = {}
+    for scene in imported.scenes:
+        r = scene.name
+        found = watched_load(replace(scene, jitter=JitterSpec(0.0, 0.0)))
+        assert found["valid"], r
+        worst[r] = found
+    # blocks touch with 0.1 mm of overlap: each moves by about the collision margins, slowly
+    assert max(w["placed"] for w in worst.values()) < 0.002, worst
+    assert max(w["dynamics"] for w in worst.values()) < 0.001 and max(w["peak"] for w in worst.values()) < 0.05
+
+
+# orientation (index into axis_rotations()) and overlap (mm) pairs sampled from benchmarks/bench_settle.py's sweep
+SWEEP_SAMPLE = [(0, 0.1), (5, 0.1), (13, 0.1), (21, 0.05), (2, 0.35), (9, 0.8), (16, 1.25), (23, 1.65),
+                (6, 2.0), (19, 2.0), (11, 0.0)]
+
+
+@pytest.mark.parametrize("kind", ["mesh", "shape"])
+def test_packed_grids_of_a_nearly_cubic_block_settle_within_5_mm(tmp_path, kind):
+    from iosg_cli.scene.cases import packed_grid
+    from iosg_cli.scene.mesh_frames import axis_rotations
+
+    mesh = tmp_path / "cube.obj"
+    mesh.write_text(watertight_obj("cuboid", NEARLY_CUBIC))
+    for r, overlap in SWEEP_SAMPLE:
+        scene = packed_grid(NEARLY_CUBIC, overlap / 1000, axis_rotations()[r].matrix,
+                            mesh=str(mesh) if kind == "mesh" else None)
+        found = watched_load(scene)
+        assert found["valid"], (r, overlap)
+        # separating an overlap o shifts a corner block about (o + 1 mm of margins) along x and along y
+        assert found["placed"] < 0.005 and found["placed"] < 0.0017 + 1.5 * overlap / 1000, (r, overlap, found)
+        assert found["dynamics"] < 0.001 and found["peak"] < 0.05, (r, overlap, found)

@@ -1,7 +1,10 @@
-"""iosg train-dqn end to end: stages, run folders, exact resume after a kill, config errors."""
+"""iosg train-dqn end to end: stages, run folders, exact resume after a kill, one writer per run folder, config
+errors and damaged checkpoints."""
 
 import os
+import shutil
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -10,7 +13,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from support.runs import last_weights as weights, log_rows as rows  # noqa: E402
+from support.runs import held_lock, last_checkpoint, last_weights as weights, log_rows as rows, tree  # noqa: E402
 
 TINY = """\
 similarity: oracle
@@ -74,6 +77,11 @@ def test_a_killed_run_resumes_to_exactly_the_uninterrupted_result(tiny):
                             stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 300
     try:
+        while time.monotonic() < deadline and proc.poll() is None and '"pid"' not in _lock_text(run):
+            time.sleep(0.05)
+        second = iosg("train-dqn", "--run", str(run))                 # a second writer, while the first trains
+        assert second.returncode == 2 and f"pid {proc.pid} on {socket.gethostname()}" in second.stderr, second.stderr
+        assert "iosg train-dqn --run" in second.stderr and "Traceback" not in second.stderr
         while time.monotonic() < deadline and proc.poll() is None:     # kill after the first checkpoint, mid-run
             pointer = run / "checkpoints" / "last"
             if pointer.is_file() and int(pointer.read_text()) >= 4 and len(rows(run)) > int(pointer.read_text()):
@@ -85,6 +93,77 @@ def test_a_killed_run_resumes_to_exactly_the_uninterrupted_result(tiny):
     finally:
         if proc.poll() is None:
             proc.kill()
+    from iosg_cli.run_lock import read_holder
+
+    assert read_holder(run)["pid"] == proc.pid          # the killed run's details stay; its OS lock went with it
+    res = iosg("train-dqn", "--run", str(run))
+    assert res.returncode == 0, res.stderr
+    assert rows(run) == rows(straight)                  # nothing of the refused second writer mixed in
+    a, b = weights(run), weights(straight)
+    assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
+
+
+def _lock_text(run):
+    try:
+        return (run / "iosg.lock").read_text()
+    except OSError:
+        return ""
+
+
+def test_a_second_writer_is_refused_naming_the_holder_and_a_killed_holder_blocks_nothing(tmp_path, tiny):
+    _, straight = tiny
+    run = tmp_path / "run"
+    shutil.copytree(straight, run)
+    with held_lock(run) as holder:
+        before = tree(run)
+        res = iosg("train-dqn", "--run", str(run))
+        assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
+        assert f"another process is writing in this folder: pid {holder.pid} on {socket.gethostname()}" in res.stderr
+        assert "running: python -c" in res.stderr and "give another --run folder" in res.stderr
+        assert tree(run) == before                        # log.csv, checkpoints and the holder's details untouched
+        os.kill(holder.pid, signal.SIGKILL)
+        holder.wait()
+    res = iosg("train-dqn", "--run", str(run))           # the OS let the killed holder's lock go
+    assert res.returncode == 0, res.stderr
+    assert rows(run) == rows(straight)
+
+
+DAMAGES = {"garbage": lambda p: p.write_text("garbage{"), "truncate": lambda p: p.write_bytes(p.read_bytes()[:200]),
+           "remove": lambda p: p.unlink(), "no iteration": lambda p: p.write_text(
+               p.read_text().replace('"iteration"', '"iterations"', 1))}
+
+
+@pytest.mark.parametrize("name, damage, problem", [
+    ("trainer_state.json", "garbage", "not valid JSON"),
+    ("trainer_state.json", "no iteration", "incomplete: it lacks 'iteration'"),
+    ("optimizer.safetensors", "truncate", "truncated or corrupt"),
+    ("target_dqn.safetensors", "remove", "missing"),
+    ("optimizer_iosg.safetensors", "truncate", "truncated or corrupt"),
+    ("optimizer_gti.json", "garbage", "not valid JSON"),
+])
+def test_a_damaged_checkpoint_file_is_refused_naming_it_and_the_fix(tmp_path, tiny, name, damage, problem):
+    _, straight = tiny
+    run = tmp_path / "run"
+    shutil.copytree(straight, run)
+    last = last_checkpoint(run)
+    earlier = sorted(p.name for p in last.parent.iterdir() if p.name.isdigit())[-2]
+    DAMAGES[damage](last / name)
+    before = tree(run)
+    res = iosg("train-dqn", "--run", str(run))
+    assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
+    assert f"{last / name}: the checkpoint file is {problem}" in res.stderr, res.stderr
+    assert f"resume from the earlier checkpoint {earlier} (write {earlier} into" in res.stderr
+    assert tree(run) == before
+
+
+def test_the_fix_for_a_damaged_checkpoint_resumes_from_the_earlier_one_exactly(tmp_path, tiny):
+    _, straight = tiny
+    run = tmp_path / "run"
+    shutil.copytree(straight, run)
+    last = last_checkpoint(run)
+    (last / "trainer_state.json").write_text("garbage{")
+    earlier = sorted(p.name for p in last.parent.iterdir() if p.name.isdigit())[-2]
+    (last.parent / "last").write_text(earlier + "\n")          # what the refusal says to do
     res = iosg("train-dqn", "--run", str(run))
     assert res.returncode == 0, res.stderr
     assert rows(run) == rows(straight)

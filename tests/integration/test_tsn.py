@@ -1,6 +1,10 @@
-"""gen-data on a tiny config, the TSN's shapes, training, checkpoints and resume."""
+"""gen-data on a tiny config, the TSN's shapes, training, checkpoints and resume; output folders that are
+someone else's, or runs resumed with other settings, are refused."""
 
 import json
+import os
+import shutil
+import socket
 import subprocess
 import sys
 
@@ -12,6 +16,9 @@ from iosg_cli.data.dataset import load_index, load_split
 from iosg_cli.errors import IosgError
 from iosg_cli.models.tsn import TSN, load_tsn, save_tsn
 from iosg_cli.train.tsn import TSNTrainConfig, config_from_options, episode, loss_terms, train_tsn
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from support.runs import held_lock, tree  # noqa: E402
 
 
 def iosg(*args):
@@ -273,3 +280,90 @@ def test_tsn_ablation_checks_its_output_before_training(tmp_path):
                                  out=out)
         assert not runs.exists()
     assert (data / "index.json").read_text() == "{}" and blocker.read_text() == "x"
+
+
+def refused(res, *words):
+    """One clear refusal: exit 2, the words and a fix, no traceback."""
+    assert res.returncode == 2, res.stdout + res.stderr
+    assert "Traceback" not in res.stderr and "fix:" in res.stderr, res.stderr
+    for word in words:
+        assert word in res.stderr, (word, res.stderr)
+
+
+TINY_CATALOG = ("--limit", "24", "--random-urdfs", "0", "--novel", "0")
+
+
+def test_gen_data_refuses_foreign_folders_and_other_rendering_settings(tiny_data, tmp_path):
+    data = tmp_path / "data"
+    shutil.copytree(tiny_data, data)
+    before = tree(data)
+    res = iosg("gen-data", "--out", str(data), *TINY_CATALOG, "--views", "4")
+    refused(res, f"{data / 'iosg-data.json'}: views_per_object: this dataset was made with --views 3, not --views 4",
+            "rerun with --views 3 (or leave --views out")
+    assert tree(data) == before
+    stamps = {p.name: p.stat().st_mtime_ns for p in (data / "objects").iterdir()}
+    res = iosg("gen-data", "--out", str(data), *TINY_CATALOG)          # settings left out: the dataset's own
+    assert res.returncode == 0, res.stderr
+    assert {p.name: p.stat().st_mtime_ns for p in (data / "objects").iterdir()} == stamps    # nothing made again
+    assert load_index(data)["config"] == load_index(tiny_data)["config"]
+    (data / "iosg-data.json").unlink()                 # a dataset from before the marker: index.json tells
+    before = tree(data)
+    res = iosg("gen-data", "--out", str(data), *TINY_CATALOG, "--refs", "3")
+    refused(res, f"{data / 'index.json'}: refs_per_object: this dataset was made with --refs 2, not --refs 3")
+    assert tree(data) == before
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "index.json").write_text('{"name": "mine"}')
+    res = iosg("gen-data", "--out", str(foreign), "--limit", "1", "--random-urdfs", "0", "--novel", "0")
+    refused(res, "not made by 'iosg gen-data' (it holds index.json)", "give a new or empty folder for --out")
+    assert tree(foreign) == {"index.json": b'{"name": "mine"}'}
+
+
+TSN_OPTIONS = ("--objects-per-episode", "5", "--threads", "1")
+
+
+def test_train_tsn_refuses_foreign_folders_and_other_settings_on_resume(tiny_data, tmp_path):
+    run = tmp_path / "run"
+    res = iosg("train-tsn", "--data", str(tiny_data), "--run", str(run), "--steps", "2", "--width", "8",
+               "--checkpoint-every", "2", *TSN_OPTIONS)
+    assert res.returncode == 0, res.stderr
+    before = tree(run)
+    for given, words in ((("--width", "16"), "this run was started with --width 8, not --width 16"),
+                         (("--input", "rgb"), "this run was started with --input crop-rgbd, not --input rgb"),
+                         (("--seed", "4"), "this run was started with --seed 0, not --seed 4"),
+                         (("--leave-out", "blocks"), "started with no --leave-out, not --leave-out blocks")):
+        res = iosg("train-tsn", "--data", str(tiny_data), "--run", str(run), "--steps", "4", *given, *TSN_OPTIONS)
+        refused(res, words, "or train into a new --run folder")
+        assert tree(run) == before, given
+    res = iosg("train-tsn", "--data", str(tiny_data), "--run", str(run), "--steps", "4", "--threads", "1")
+    assert res.returncode == 0, res.stderr                    # settings left out: the run's own
+    assert load_tsn(run / "checkpoints" / "00000004").config.width == 8
+    assert json.loads((run / "run.json").read_text())["train"]["objects_per_episode"] == 5
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "run.json").write_text('{"name": "mine"}')
+    (foreign / "training_curve.png").write_bytes(b"mine")
+    before = tree(foreign)
+    res = iosg("train-tsn", "--data", str(tiny_data), "--run", str(foreign), "--steps", "2", *TSN_OPTIONS)
+    refused(res, "not made by 'iosg train-tsn' (it holds run.json, training_curve.png)")
+    assert tree(foreign) == before
+
+
+def test_train_tsn_refuses_a_run_folder_another_process_holds_and_a_damaged_checkpoint(tiny_data, tmp_path):
+    run = tmp_path / "run"
+    train_tsn(tiny_data, run, config_from_options(width=8),
+              TSNTrainConfig(steps=2, checkpoint_every=1, val_every=2, objects_per_episode=5, views_per_object=2,
+                             val_episodes=10, threads=1))
+    assert (run / "training_curve.png").is_file()
+    with held_lock(run, "train-tsn") as holder:
+        before = tree(run)
+        res = iosg("train-tsn", "--data", str(tiny_data), "--run", str(run), "--steps", "3", "--threads", "1")
+        refused(res, f"another process is writing in this folder: pid {holder.pid} on {socket.gethostname()}",
+                "wait until that train-tsn ends")
+        assert tree(run) == before
+    (run / "checkpoints" / "00000002" / "trainer_state.json").write_text("garbage{")
+    before = tree(run)
+    res = iosg("train-tsn", "--data", str(tiny_data), "--run", str(run), "--steps", "3", "--threads", "1")
+    refused(res, "trainer_state.json: the checkpoint file is not valid JSON",
+            "resume from the earlier checkpoint 00000001")
+    assert tree(run) == before

@@ -8,7 +8,7 @@ import struct
 import threading
 import time
 
-BEHAVIOURS = ("normal", "silent", "malformed", "refuses", "closes")
+BEHAVIOURS = ("normal", "silent", "malformed", "refuses", "closes", "slow")
 
 
 class Controller:
@@ -18,13 +18,15 @@ class Controller:
     normal: ``ok`` with ``held`` taken in turn from ``held`` per grasp (False once used up), False for
     pushes; silent: never answers commands nor stop; malformed: answers each command with the line
     ``garbage``; refuses: ``ok: false, error: "outside joint limits"``; closes: answers ``close_after``
-    commands normally, then closes the connection on the next one (with a TCP reset when ``reset``).
+    commands normally, then closes the connection on the next one (with a TCP reset when ``reset``);
+    slow: each motion takes ``delay`` seconds before its normal answer, and a stop read meanwhile halts it
+    (the motion then gets no answer; it is counted in ``halted``).
     ``received`` lists every message read, parsed (a line that is not JSON is kept as text).
     """
 
     def __init__(self, behaviour: str = "normal", held: list[bool] | tuple = (), garbage: str = "this is not json",
                  close_after: int = 0, reset: bool = False, hello: dict | None = None,
-                 extra: dict | None = None):
+                 extra: dict | None = None, delay: float = 30.0):
         if behaviour not in BEHAVIOURS:
             raise ValueError(f"unknown behaviour {behaviour!r}")
         self.behaviour = behaviour
@@ -34,8 +36,11 @@ class Controller:
         self.reset = reset
         self.hello = hello if hello is not None else {"ok": True, "robot": "loopback"}
         self.extra = dict(extra or {})
+        self.delay = delay
         self.received: list = []
         self.commands_seen = 0
+        self.halted = 0
+        self._moving: dict = {}             # connection -> (time the motion ends, its message), for slow
         self._lock = threading.Lock()
         self._stopping = threading.Event()
         self._listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
@@ -106,6 +111,7 @@ class Controller:
         buffer = b""
         try:
             while not self._stopping.is_set():
+                self._finish_motion(conn)
                 try:
                     chunk = conn.recv(65536)
                 except socket.timeout:
@@ -133,6 +139,8 @@ class Controller:
         elif kind in ("push", "grasp"):
             return self._answer_command(conn, message)
         elif kind == "stop" and self.behaviour != "silent":
+            if self._moving.pop(conn, None) is not None:
+                self.halted += 1
             _send(conn, {"id": message.get("id"), "ok": True})
         return kind != "bye"
 
@@ -144,6 +152,9 @@ class Controller:
             return False
         if self.behaviour == "silent":
             return True
+        if self.behaviour == "slow":
+            self._moving[conn] = (time.monotonic() + self.delay, message)
+            return True
         if self.behaviour == "malformed":
             conn.sendall(self.garbage.encode("utf-8") + b"\n")
         elif self.behaviour == "refuses":
@@ -152,6 +163,13 @@ class Controller:
             held = bool(self.held.pop(0)) if message["type"] == "grasp" and self.held else False
             _send(conn, {"id": message["id"], "ok": True, "held": held, **self.extra})
         return True
+
+    def _finish_motion(self, conn: socket.socket) -> None:
+        """Answer a slow motion whose time is up."""
+        ends, message = self._moving.get(conn, (None, None))
+        if ends is not None and time.monotonic() >= ends:
+            del self._moving[conn]
+            _send(conn, {"id": message["id"], "ok": True, "held": False, **self.extra})
 
 
 def _parse(line: bytes):

@@ -8,8 +8,9 @@ import pytest
 
 from iosg_cli.errors import IosgError, SceneError
 from iosg_cli.scene.gti_export import export_gti_case, quaternion_to_euler_xyz
-from iosg_cli.scene.gti_import import (ImportOptions, euler_xyz_to_quaternion, find_case_files, gti_scene,
-                                        import_gti_cases, output_paths, parse_gti_case, write_scene_files)
+from iosg_cli.scene.gti_import import (ImportOptions, case_tasks, euler_xyz_to_quaternion, find_case_files,
+                                        gti_scene, import_gti_cases, output_paths, parse_gti_case, task_from_name,
+                                        write_scene_files)
 from iosg_cli.scene.schema import ObjectSpec, Scene
 from iosg_cli.scene.mesh_frames import axis_rotations, distinct_rotations, matrix_to_quaternion, parse_rotation
 from iosg_cli.sim.shapes import watertight_obj
@@ -60,13 +61,13 @@ def test_target_and_mesh_checks(tmp_path):
     case = tmp_path / "case.txt"
     case.write_text("red 0.obj -0.5 0 0.02 0 0 0\nblue 0.obj -0.4 0 0.02 0 0 0\n")
     with pytest.raises(SceneError, match="ambiguous"):
-        gti_scene(case, meshes)
-    scene = gti_scene(case, meshes, target="blue")
+        gti_scene(case, meshes, task="coordination")
+    scene = gti_scene(case, meshes, task="coordination", target="blue")
     assert scene.target().name == "blue1"
     assert scene.target().position == pytest.approx((0.6, 0.0, 0.02))
     case.write_text("red 9.obj -0.5 0 0.02 0 0 0\n")
     with pytest.raises(SceneError, match="not found") as info:
-        gti_scene(case, meshes)
+        gti_scene(case, meshes, task="coordination")
     assert info.value.field == "line 1"
 
 
@@ -117,11 +118,11 @@ def test_vpg_variant(tmp_path):
     assert parsed.objects[1].color == pytest.approx((0.35, 0.71, 0.55))
     assert parsed.objects[1].position == pytest.approx((-0.4, 0.1, 0.02))
     with pytest.raises(SceneError, match="does not mark its target") as info:
-        gti_scene(case, meshes)
+        gti_scene(case, meshes, task="coordination")
     assert "line number" in info.value.fix
     with pytest.raises(SceneError, match="not a line number"):
-        gti_scene(case, meshes, target="red")
-    scene = gti_scene(case, meshes, target="2")
+        gti_scene(case, meshes, task="coordination", target="red")
+    scene = gti_scene(case, meshes, task="coordination", target="2")
     assert [o.name for o in scene.objects] == ["object0", "object1"]
     assert scene.target().name == "object1" and scene.target().color == pytest.approx((0.35, 0.71, 0.55))
     assert scene.target().position == pytest.approx((0.6, 0.1, 0.02))
@@ -180,11 +181,11 @@ def test_scene_errors_name_the_case_line_in_the_case_frame(tmp_path, cube_dir):
     case = tmp_path / "case.txt"
     case.write_text("block 0.obj -0.5 0 0.02 0 0 0\nred 0.obj 3.5 0 0.02 0 0 0\n")
     with pytest.raises(SceneError, match=r"x 3.5, y 0 is outside the workspace x \[-0.724, -0.276\]") as info:
-        gti_scene(case, cube_dir)
+        gti_scene(case, cube_dir, task="coordination")
     assert (info.value.source, info.value.field) == (str(case), "line 2") and "frame" in info.value.fix
     case.write_text("block 0.obj -0.5 0 0.02 0 0 0\n\n# a comment\nred 0.obj -0.5 0.1 -5 0 0 0\n")
     with pytest.raises(SceneError, match=r"height z = -5.0 is outside \[0, 0.4\]") as info:
-        gti_scene(case, cube_dir)
+        gti_scene(case, cube_dir, task="coordination")
     assert (info.value.source, info.value.field) == (str(case), "line 4")
 
 
@@ -194,14 +195,14 @@ def test_the_mesh_scale_is_checked_before_any_mesh_is_prepared(tmp_path, cube_di
     # in a child process: coacd aborts the whole process (a C++ assertion) on a zero or nan scale
     code = ("import sys\nfrom iosg_cli.errors import IosgError\nfrom iosg_cli.scene.gti_import import gti_scene\n"
             "for scale in (0.0, float('nan'), float('inf'), -1.0, 5e-5, 101.0, True):\n"
-            "    try:\n        gti_scene(sys.argv[1], sys.argv[2], mesh_scale=scale)\n"
+            "    try:\n        gti_scene(sys.argv[1], sys.argv[2], task='coordination', mesh_scale=scale)\n"
             "    except IosgError as exc:\n        print(exc.source, '|', exc.message)\n")
     res = subprocess.run([sys.executable, "-c", code, str(case), str(cube_dir)], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     lines = res.stdout.splitlines()
     assert len(lines) == 7 and all(line.startswith("--mesh-scale | ") for line in lines), res.stdout
     assert "between 0.0001 and 100" in lines[1]
-    assert gti_scene(case, cube_dir, mesh_scale=100.0).objects[0].scale == 100.0
+    assert gti_scene(case, cube_dir, task="coordination", mesh_scale=100.0).objects[0].scale == 100.0
 
 
 def test_mesh_frame_conflicts_are_errors(tmp_path):
@@ -211,15 +212,15 @@ def test_mesh_frame_conflicts_are_errors(tmp_path):
     case = tmp_path / "case.txt"
     case.write_text("red a/bar.obj -0.5 0 0.015 0 0 0\nblock b/bar.obj -0.4 0.1 0.015 0 0 0\n")
     with pytest.raises(IosgError, match="'bar.obj' names 2 different mesh files: a/bar.obj, b/bar.obj") as info:
-        gti_scene(case, tmp_path, mesh_frames=("bar.obj=identity",))
+        gti_scene(case, tmp_path, task="coordination", mesh_frames=("bar.obj=identity",))
     assert info.value.source == "--mesh-frame" and "with its folder" in info.value.fix
     with pytest.raises(IosgError, match="two rotations for mesh a/bar.obj: 'a/bar.obj=z,x,y' and 'a/bar.obj=id"):
-        gti_scene(case, tmp_path, mesh_frames=("a/bar.obj=z,x,y", "a/bar.obj=identity"))
+        gti_scene(case, tmp_path, task="coordination", mesh_frames=("a/bar.obj=z,x,y", "a/bar.obj=identity"))
     with pytest.raises(IosgError, match="two rotations for mesh b/bar.obj"):     # one file, written two ways
-        gti_scene(case, tmp_path, mesh_frames=("b/bar.obj=z,x,y", "./b/bar.obj=y,z,x"))
+        gti_scene(case, tmp_path, task="coordination", mesh_frames=("b/bar.obj=z,x,y", "./b/bar.obj=y,z,x"))
     # one file named twice with the same rotation is no conflict; the other file is still recovered
-    result = import_gti_cases([parse_gti_case(case)], tmp_path,
-                              ImportOptions(mesh_frames=("a/bar.obj=-y,x,z", "./a//bar.obj=-y,x,z")))
+    options = ImportOptions(task="coordination", mesh_frames=("a/bar.obj=-y,x,z", "./a//bar.obj=-y,x,z"))
+    result = import_gti_cases([parse_gti_case(case)], tmp_path, options)
     how = {c.label: (c.rotation.name, c.how) for c in result.frames.choices.values()}
     assert how["a/bar.obj"] == ("-y,x,z", "given") and how["b/bar.obj"][1] == "recovered"
 
@@ -259,3 +260,36 @@ def test_scene_files_are_written_all_or_none(tmp_path):
     (tmp_path / "kept.yaml").write_text("old\n")   # a file that was there before is replaced, not deleted
     assert write_scene_files(["a: 1\n"], [tmp_path / "kept.yaml"]) == [tmp_path / "kept.yaml"]
     assert (tmp_path / "kept.yaml").read_text() == "a: 1\n"
+
+
+@pytest.mark.parametrize("name, task", [
+    ("coordination-03.txt", "coordination"), ("exploration-10-obj-2.txt", "exploration"),
+    ("Exploration_04.txt", "exploration"), ("gti-coordination-1.txt", "coordination"),
+    ("coordination00.txt", "coordination"), ("search-and-grasp-2.txt", "search-and-grasp"),
+    ("search_and_grasp.txt", "search-and-grasp"), ("case.txt", None), ("test-10-obj-01.txt", None),
+    ("explorations.txt", None), ("preexploration-1.txt", None), ("coordination-vs-exploration.txt", None),
+    ("exploration-2-exploration.txt", "exploration"),
+])
+def test_task_from_the_case_name(name, task):
+    assert task_from_name(f"cases/{name}") == task
+
+
+def test_case_tasks_need_the_option_only_where_a_name_says_none(tmp_path):
+    def case(name):
+        (tmp_path / name).write_text("red 0.obj -0.5 0 0.02 0 0 0\n")
+        return parse_gti_case(tmp_path / name)
+
+    named = [case("exploration-1.txt"), case("coordination-2.txt")]
+    assert case_tasks(named, None) == ["exploration", "coordination"]
+    assert case_tasks(named[1:], "coordination") == ["coordination"]
+    assert case_tasks([case("c.txt")], "search-and-grasp") == ["search-and-grasp"]
+    silent = [case(f"c{k}.txt") for k in range(5)]
+    with pytest.raises(SceneError, match=r"needed: the file names of c0.txt, c1.txt, c2.txt and 2 more do not") as info:
+        case_tasks(named + silent, None)
+    assert info.value.source == "--task" and "--task (coordination, exploration, search-and-grasp)" in info.value.fix
+    with pytest.raises(SceneError, match="exploration contradicts the case file name: coordination-2.txt says "
+                                         "coordination\n") as info:
+        case_tasks(named + silent, "exploration")
+    assert info.value.source == "--task" and "leave --task out" in info.value.fix
+    with pytest.raises(SceneError, match="unknown task 'coordinate'"):
+        case_tasks(named, "coordinate")

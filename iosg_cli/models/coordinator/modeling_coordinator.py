@@ -120,12 +120,39 @@ def save_coordinator(model: CoordinatorModel, folder: str | Path) -> Path:
     return folder
 
 
+def coordinator_folder(path: str | Path, variant: str | None = None) -> Path:
+    """The checkpoint folder ``path`` names: itself when it holds config.json (or is a file), else the
+    ``variant`` part (default "iosg": coordinator/) of a bundle: a train-dqn run folder, one of its
+    checkpoints/<iteration>/, a train-classifiers output or a zoo bundle such as zoo:coordination-default."""
+    from iosg_cli.errors import IosgError
+    from iosg_cli.models.bundle import BUNDLE_FOLDERS, check_bundle_parts
+    from iosg_cli.zoo.resolve import resolve_model
+
+    folder = Path(resolve_model(path))
+    pointer = folder / "checkpoints" / "last"
+    if pointer.is_file():                    # a training run folder: its latest checkpoint
+        folder = folder / "checkpoints" / pointer.read_text().strip()
+    if folder.is_file() or (folder / "config.json").is_file():
+        return folder
+    part = folder / BUNDLE_FOLDERS.get(variant or "iosg", "coordinator")
+    if not (part / "config.json").is_file():
+        if folder.is_dir() and any(p.is_dir() for p in folder.iterdir() if p.name in BUNDLE_FOLDERS.values()):
+            other = next(v for v in BUNDLE_FOLDERS if v != (variant or "iosg"))
+            raise IosgError(f"no {part.name}/config.json in the bundle", source=str(folder),
+                            fix=f"train the {variant or 'iosg'} coordinator (iosg train-classifiers writes "
+                                f"OUT/{part.name}/), or use the bundle's {other!r} one")
+        return folder                        # load_checkpoint says what is missing
+    check_bundle_parts(folder)
+    return part
+
+
 def load_coordinator(path: str | Path, variant: str | None = None) -> CoordinatorModel:
-    """Load a coordinator checkpoint (folder, run folder or zoo:NAME); ``variant`` checks which one it is."""
+    """Load a coordinator checkpoint (folder, run folder, bundle or zoo:NAME); ``variant`` picks a bundle's
+    part and checks which one it is."""
     from iosg_cli.errors import IosgError
     from iosg_cli.models.checkpoint import load_checkpoint
 
-    model = load_checkpoint(path, "iosg-coordinator", CoordinatorModel)
+    model = load_checkpoint(coordinator_folder(path, variant), "iosg-coordinator", CoordinatorModel)
     if variant is not None and model.config.variant != variant:
         raise IosgError(f"the checkpoint is a {model.config.variant!r} coordinator, expected {variant!r}",
                         source=str(path), field="variant", fix=f"pass a {variant} coordinator checkpoint")

@@ -1,0 +1,181 @@
+"""run-real and calibrate on the safety issues of a real arm: SIGTERM and SIGHUP mid-motion, a workspace the camera
+cannot see, non-finite replies, and damaged or mismatched replays; each gets one clear message and a readable
+record."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import yaml
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from support.tcp_controller import Controller  # noqa: E402
+
+SCENE = "coordination-02"
+FAST = ("--policy", "random", "--similarity", "color-hist")      # no model to load: the first motion comes soon
+
+
+def iosg(*args):
+    return subprocess.run([sys.executable, "-m", "iosg_cli", *args], capture_output=True, text=True)
+
+
+def strict_loads(text: str):
+    def refuse(name):
+        raise AssertionError(f"non-finite number {name} in the JSON text")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def strict_steps(record):
+    return [strict_loads(line) for line in (record / "steps.jsonl").read_text().splitlines()]
+
+
+def sim_args(*extra):
+    return ("--camera", "sim", "--camera-opt", f"scene={SCENE}", *extra)
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP])
+def test_a_stop_signal_mid_motion_stops_the_robot_like_ctrl_c(tmp_path, signum):
+    record = tmp_path / "rec"
+    with Controller("slow", delay=60) as controller:
+        proc = subprocess.Popen([sys.executable, "-m", "iosg_cli", "run-real", *sim_args(*FAST), "--robot",
+                                 "tcp-json", "--robot-opt", f"port={controller.port}", "--record", str(record)],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            deadline = time.monotonic() + 120
+            while not controller.commands_seen and time.monotonic() < deadline and proc.poll() is None:
+                time.sleep(0.05)
+            assert controller.commands_seen, proc.communicate()[1] if proc.poll() is not None else "no command"
+            sent = time.monotonic()
+            proc.send_signal(signum)
+            _, err = proc.communicate(timeout=30)
+            took = time.monotonic() - sent
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        stops = controller.wait_for("stop")
+        halted = controller.halted
+    assert proc.returncode == 128 + signum, err
+    assert f"interrupted by {signal.Signals(signum).name}" in err
+    assert "Traceback" not in err and took < 10                  # it did not wait for the 60 s motion
+    assert stops and halted == 1                                  # the stop reached the controller mid-motion
+    status = strict_loads((record / "run.json").read_text())
+    assert status["status"] == "interrupted" and signal.Signals(signum).name in status["message"]
+    assert status["last_command"]["kind"] in ("push", "grasp") and strict_steps(record) == []
+
+
+def _calibration_file(tmp_path, change):
+    from iosg_cli.real.calibration import dump_calibration, sim_calibration
+
+    data = yaml.safe_load(dump_calibration(sim_calibration()))
+    change(data)
+    path = tmp_path / "cal.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def _far_workspace(data):
+    data["workspace"]["x"] = [2.276, 2.724]
+
+
+def _millimetres(data):
+    for row, value in zip(data["camera_to_robot"]["matrix"], (500.0, 0.0, 750.0)):
+        row[3] = value
+
+
+UNSEEN = [(_far_workspace, "workspace", "give workspace x and y in metres"),
+          (_millimetres, "camera_to_robot", "translation in metres (0.5, not 500)")]
+
+
+@pytest.mark.parametrize("change, field, fix", UNSEEN)
+def test_run_real_refuses_a_workspace_the_camera_cannot_see_before_any_motion(tmp_path, change, field, fix):
+    cal, record, out = _calibration_file(tmp_path, change), tmp_path / "rec", tmp_path / "out.json"
+    with Controller("normal") as controller:
+        res = iosg("run-real", *sim_args(*FAST), "--calibration", str(cal), "--robot", "tcp-json", "--robot-opt",
+                   f"port={controller.port}", "--record", str(record), "--out", str(out))
+        motions = [m for m in controller.messages() if isinstance(m, dict) and m.get("type") in ("push", "grasp")]
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert f"{cal}: {field}: only 0 depth points of the frame fall inside the workspace" in res.stderr
+    assert fix in res.stderr and "iosg calibrate table" in res.stderr
+    assert motions == [] and not out.exists()
+    status = strict_loads((record / "run.json").read_text())
+    assert status["status"] == "failed" and "does not see it" in status["message"] and strict_steps(record) == []
+
+
+@pytest.mark.parametrize("change, field, fix", UNSEEN)
+def test_calibrate_check_and_table_refuse_a_workspace_the_camera_cannot_see(tmp_path, change, field, fix):
+    cal, out = _calibration_file(tmp_path, change), tmp_path / "check.png"
+    for command in (("check", "--out", str(out)), ("table", "--out", str(tmp_path / "fitted.yaml"))):
+        res = iosg("calibrate", *command, *sim_args(), "--calibration", str(cal))
+        assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
+        assert f"{cal}: {field}: only 0 depth points" in res.stderr and fix in res.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cal.yaml"]          # nothing written
+
+
+def test_run_real_refuses_a_non_finite_reply_and_writes_strict_json(tmp_path):
+    record = tmp_path / "rec"
+    with Controller("normal", extra={"detail": {"pose": [0.5, float("nan"), 0.1]}}) as controller:
+        res = iosg("run-real", *sim_args(*FAST), "--robot", "tcp-json", "--robot-opt", f"port={controller.port}",
+                   "--record", str(record), "--out", str(tmp_path / "out.json"))
+        stops = controller.wait_for("stop")
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert "the number NaN is not finite" in res.stderr and "fix:" in res.stderr and stops
+    status = strict_loads((record / "run.json").read_text())
+    assert status["status"] == "failed" and "not finite" in status["message"] and strict_steps(record) == []
+    assert not (tmp_path / "out.json").exists()
+
+
+@pytest.fixture(scope="module")
+def dry_record(tmp_path_factory):
+    """A two-motion record of the random policy (nothing is ever held: the motion limit ends it)."""
+    record = tmp_path_factory.mktemp("dry") / "rec"
+    res = iosg("run-real", *sim_args(*FAST), "--robot", "dry-run", "--robot-opt", "answers=n,n", "--max-motions", "2",
+               "--record", str(record))
+    assert res.returncode == 0, res.stderr
+    assert len(strict_steps(record)) == 2
+    return record
+
+
+def replay(record, *extra, reference=None):
+    return iosg("run-real", "--reference", str(reference or record / "reference.npz"), "--camera", "replay",
+                "--camera-opt", f"path={record}", "--robot", "dry-run", "--robot-opt", f"answers={record}", *FAST,
+                *extra)
+
+
+def test_a_replay_without_the_recorded_motion_limit_names_the_flag(dry_record, tmp_path):
+    assert replay(dry_record, "--max-motions", "2").returncode == 0
+    res = replay(dry_record)
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert "the recorded replies ran out at" in res.stderr and "replay with --max-motions 2" in res.stderr
+
+
+def test_a_truncated_reference_in_a_replayed_record_is_one_clear_error(dry_record, tmp_path):
+    copy = tmp_path / "rec"
+    shutil.copytree(dry_record, copy)
+    reference = copy / "reference.npz"
+    reference.write_bytes(reference.read_bytes()[:300])
+    res = replay(copy, "--max-motions", "2", "--record", str(tmp_path / "new"))
+    assert res.returncode == 2 and "Traceback" not in res.stderr and "BadZipFile" not in res.stderr
+    assert f"{reference}: cannot read it, it is cut short or damaged" in res.stderr and "fix:" in res.stderr
+    assert not (tmp_path / "new").exists()
+
+
+def test_a_replayed_reply_with_a_non_finite_number_is_refused(dry_record, tmp_path):
+    copy = tmp_path / "rec"
+    shutil.copytree(dry_record, copy)
+    lines = (copy / "steps.jsonl").read_text().splitlines()
+    lines[0] = lines[0].replace('"detail":{', '"detail":{"pose":[0.5,NaN,0.1],', 1)   # written by an older iosg
+    (copy / "steps.jsonl").write_text("\n".join(lines) + "\n")
+    record = tmp_path / "new"
+    res = replay(copy, "--max-motions", "2", "--record", str(record))
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert "robot dry-run: the reply to" in res.stderr and "not finite at detail.pose[1]" in res.stderr
+    status = strict_loads((record / "run.json").read_text())
+    assert status["status"] == "failed" and strict_steps(record) == []
