@@ -14,13 +14,13 @@ def check_bundle_parts(folder: str | Path) -> None:
     """Every part of the bundle at ``folder`` that has a config.json holds the type and variant its folder stands
     for (dqn/ the DQN, coordinator/ f_a, gti-coordinator/ GTI's MLP); the first that does not is an IosgError."""
     from iosg_cli.errors import IosgError
-    from iosg_cli.models.checkpoint import _read_config
+    from iosg_cli.models.checkpoint import read_config
 
     for part, (kind, variant) in PART_KINDS.items():
         config_file = Path(folder) / part / "config.json"
         if not config_file.is_file():
             continue
-        config = _read_config(config_file)
+        config = read_config(config_file)
         config = config if isinstance(config, dict) else {}
         found_kind, found_variant = config.get("type"), config.get("variant")
         if found_kind == kind and (variant is None or found_variant == variant):

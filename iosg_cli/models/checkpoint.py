@@ -16,7 +16,7 @@ def default_model(kind: str) -> str:
     return f"zoo:{kind}-default"
 
 
-def _read_config(config_file: Path):
+def read_config(config_file: Path):
     """The parsed config.json; unreadable, non-UTF-8 or invalid JSON is one IosgError naming the file."""
     try:
         return json.loads(config_file.read_bytes().decode("utf-8"))
@@ -66,7 +66,7 @@ def load_checkpoint(path, kind: str, cls):
                else "give a checkpoint folder with config.json and model.safetensors")
         raise IosgError("config.json not found" + (f" (found {', '.join(pickles)})" if pickles else ""),
                         source=str(folder), fix=fix)
-    config = _read_config(config_file)
+    config = read_config(config_file)
     if not isinstance(config, dict) or config.get("type") != kind:
         raise IosgError(f"checkpoint type is {config.get('type') if isinstance(config, dict) else None!r}, "
                         f"expected {kind!r}", source=str(config_file), field="type",

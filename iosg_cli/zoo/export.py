@@ -24,15 +24,13 @@ import yaml
 from iosg_cli.errors import IosgError
 from iosg_cli.fileio import (check_replaceable_folder, discard_folder, is_within, missing_folders,
                              move_folder_into_place, new_folder_beside, remove_empty_folders)
-from iosg_cli.models.bundle import BUNDLE_FOLDERS
+from iosg_cli.models.bundle import PART_KINDS
 from iosg_cli.train.checkpoints import last_checkpoint
 from iosg_cli.zoo.resolve import sha256_file
 
 EXPORT_FILES = ("config.json", "model.safetensors", "README.md", "registry-entry.yaml")
 WEIGHT_FILES = ("config.json", "model.safetensors")
-# sub-checkpoint folder of a bundle -> (checkpoint type, coordinator variant or None)
-BUNDLE_PARTS = {"dqn": ("iosg-dqn", None),
-                **{folder: ("iosg-coordinator", variant) for variant, folder in BUNDLE_FOLDERS.items()}}
+BUNDLE_PARTS = PART_KINDS      # sub-checkpoint folder of a bundle -> (checkpoint type, coordinator variant or None)
 BUNDLE_FILES = ("README.md", "registry-entry.yaml", "curves.png")
 NAME = re.compile(r"^[a-z0-9][a-z0-9._-]*$")
 
