@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict
 from pathlib import Path
 from typing import List
 
@@ -44,28 +43,17 @@ def train_tsn_command(
     """Train a TSN on CPU (episodes of objects, BCE + batch-hard triplet, Adam), resuming exactly."""
     from iosg_cli.errors import IosgError
     from iosg_cli.fileio import check_output_dir
-    from iosg_cli.models.tsn import TSNConfig
-    from iosg_cli.train.tsn import TSNTrainConfig, check_run, config_from_options, resumed_settings, train_tsn
+    from iosg_cli.train.tsn import check_run, resumed_configs, train_tsn
 
     check_output_dir(run, "--run")               # a file there, or above it: said before any training
-    saved = {**TSNConfig().to_dict(), **asdict(TSNTrainConfig()), **({} if fresh else resumed_settings(run))}
-
-    def kept(name: str, value):
-        """An option given, else what the resumed run was started with, else the default."""
-        return saved[name] if value is None or value == [] else value
-
-    try:
-        model_cfg = config_from_options(input_mode=kept("input_mode", input_mode), loss=kept("loss", loss),
-                                        arch=kept("arch", arch), width=kept("width", width))
+    model_options = {"input_mode": input_mode, "loss": loss, "arch": arch, "width": width}
+    train_options = {"steps": steps, "lr": lr, "objects_per_episode": objects_per_episode,
+                     "checkpoint_every": checkpoint_every, "seed": seed, "colour_drop": colour_drop,
+                     "colour_neighbours": colour_neighbours, "leave_out": tuple(leave_out) or None, "threads": threads}
+    try:                                         # options left out: a resumed run's own, else the defaults
+        model_cfg, cfg = resumed_configs(run, model_options, train_options, resume=not fresh)
     except ValueError as exc:
         raise IosgError(str(exc), source="train-tsn options", fix="see 'iosg train-tsn --help'") from None
-    every = kept("checkpoint_every", checkpoint_every)
-    cfg = TSNTrainConfig(steps=steps, lr=kept("lr", lr), objects_per_episode=kept("objects_per_episode",
-                                                                                 objects_per_episode),
-                         checkpoint_every=every, val_every=every, seed=kept("seed", seed),
-                         colour_drop=kept("colour_drop", colour_drop),
-                         colour_neighbours=kept("colour_neighbours", colour_neighbours),
-                         leave_out=tuple(kept("leave_out", leave_out)), threads=threads)
     check_run(run, model_cfg, cfg, resume=not fresh)     # a foreign folder, other settings: said before training
     with progress_bar() as bar:
         task = bar.add_task("training TSN", total=steps)

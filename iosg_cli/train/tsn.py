@@ -226,18 +226,24 @@ def _saved_train_config(last: Path) -> dict:
     return saved
 
 
-def resumed_settings(run_dir: str | Path) -> dict:
-    """The settings a resumed run keeps (its last checkpoint's model and training settings); {} for a new run."""
-    from iosg_cli.train.checkpoints import read_state
-
+def resumed_configs(run_dir: str | Path, model_options: dict, train_options: dict,
+                    resume: bool = True) -> tuple[TSNConfig, TSNTrainConfig]:
+    """The model and training settings of a run: the options given (None: not given), else (``resume``) what
+    the run's last checkpoint was trained with, else the defaults. A given ``checkpoint_every`` also sets
+    ``val_every``."""
+    model, train = {}, {}
     run_dir = Path(run_dir)
-    if not run_dir.is_dir() or _run_record(run_dir) is None:
-        return {}
-    last = last_checkpoint(run_dir)
-    if last is None:
-        return {}
-    model = {k: v for k, v in read_state(last / "config.json").items() if k in OPTIONS}
-    return {**model, **_saved_train_config(last)}
+    last = last_checkpoint(run_dir) if resume and run_dir.is_dir() and _run_record(run_dir) is not None else None
+    if last is not None:
+        model, train = load_tsn(last).config.to_dict(), _saved_train_config(last)
+    given = {k: v for k, v in train_options.items() if v is not None}
+    if "checkpoint_every" in given:
+        given["val_every"] = given["checkpoint_every"]
+    names = {f.name for f in fields(TSNTrainConfig)}
+    train = {k: v for k, v in {**train, **given}.items() if k in names}
+    train["leave_out"] = tuple(train.get("leave_out", ()))
+    model_config = config_from_options(**{**model, **{k: v for k, v in model_options.items() if v is not None}})
+    return model_config, TSNTrainConfig(**train)
 
 
 def _option_text(name: str, value) -> str:

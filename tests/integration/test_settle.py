@@ -193,15 +193,14 @@ def watched_load(scene: Scene) -> dict:
 
 
 def test_the_prior_works_packed_grid_settles_in_place_in_every_imported_frame(tmp_path):
-    """The 3 x 3 grid at 5.0 cm pitch as a GTI case, its block's mesh file turned 8 of the 24 ways (all 24:
-    benchmarks/bench_settle.py)."""
+    """The 3 x 3 grid at 5.0 cm pitch as a GTI case, its block's mesh file turned each of the 24 ways."""
     from iosg_cli.scene.gti_export import _rotated_obj
     from iosg_cli.scene.gti_import import ImportOptions, import_gti_cases, parse_gti_case
     from iosg_cli.scene.mesh_frames import axis_rotations
 
     meshes, cases = tmp_path / "meshes", []
     meshes.mkdir()
-    for r, rot in list(enumerate(axis_rotations()))[::3]:
+    for r, rot in enumerate(axis_rotations()):
         (meshes / f"cube-{r}.obj").write_text(_rotated_obj(watertight_obj("cuboid", NEARLY_CUBIC), rot.matrix))
         case = tmp_path / f"coordination-{r}.txt"
         case.write_text("".join(f"{'red' if (i, j) == (1, 1) else 'block'} cube-{r}.obj {-0.5 + 0.05 * (i - 1):.2f} "
