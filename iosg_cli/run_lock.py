@@ -2,9 +2,9 @@
 
 The lock file holds the holder's pid, host, start time and command line, so a refused second
 writer can say who holds the folder. The operating system releases the lock when the holder ends,
-however it ends: a killed run leaves no stale lock behind. The file stays after a run (removing it
-could let two writers lock two different files); it is no output of the run and never counts as
-the folder's content.
+however it ends: a killed run leaves no stale lock behind. The file stays in a folder a run wrote
+in (removing it could let two writers lock two different files); it is no output of the run and
+never counts as the folder's content. POSIX systems lock with flock, Windows with msvcrt.locking.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from iosg_cli.fileio import missing_folders, remove_empty_folders
 
 LOCK_FILE = "iosg.lock"
 _BUSY = {errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK}
-_held: dict[Path, int] = {}       # folders this process has locked: nesting depth
+_held: set[Path] = set()          # the folders this process holds
 
 
 def contents(folder: Path) -> list[Path]:
@@ -78,16 +78,23 @@ def _open(path: Path) -> int:
                         fix="move what stands there out of the way (iosg keeps its lock file there)") from None
 
 
+WINDOWS_BYTE = 1 << 30            # Windows locks a byte range: one far past the holder's details (readable)
+
+
+def _windows_lock(fd: int, mode) -> None:
+    import msvcrt
+
+    os.lseek(fd, WINDOWS_BYTE, os.SEEK_SET)
+    msvcrt.locking(fd, getattr(msvcrt, mode), 1)
+
+
 def _lock(fd: int, path: Path) -> bool:
     """Take the OS lock on ``fd`` without waiting; False when another open file holds it."""
     try:
         import fcntl
-    except ImportError:              # Windows: lock one byte far past the holder's details
-        import msvcrt
-
-        os.lseek(fd, 1 << 30, os.SEEK_SET)
+    except ImportError:
         try:
-            msvcrt.locking(fd, msvcrt.LK_NBLCK, 1)
+            _windows_lock(fd, "LK_NBLCK")
         except OSError:
             return False
         return True
@@ -119,11 +126,7 @@ def folder_lock(folder: str | Path, command: str, option: str = "--run"):
     folder = Path(folder)
     key = folder.absolute().resolve()
     if key in _held:
-        _held[key] += 1
-        try:
-            yield
-        finally:
-            _held[key] -= 1
+        yield
         return
     made = missing_folders(folder / LOCK_FILE)
     folder.mkdir(parents=True, exist_ok=True)
@@ -135,19 +138,23 @@ def folder_lock(folder: str | Path, command: str, option: str = "--run"):
                             fix=f"wait until that {holder.get('command', command) if holder else command} ends (or "
                                 f"stop it), or give another {option} folder; nothing here was changed")
         _write_holder(fd, _holder(command))
-        _held[key] = 1
+        _held.add(key)
         try:
             yield
         finally:
-            del _held[key]
+            _held.discard(key)
             _release(folder, fd, made)
     finally:
         os.close(fd)
 
 
 def _release(folder: Path, fd: int, made: list[Path]) -> None:
-    """Clear the holder's details; a folder left holding only the lock file is taken away again."""
+    """Clear the holder's details and let go; a folder left holding only the lock file loses it again."""
     os.ftruncate(fd, 0)
+    try:
+        import fcntl  # noqa: F401  (flock goes with the file's closing)
+    except ImportError:
+        _windows_lock(fd, "LK_UNLCK")
     if not contents(folder):
         try:
             (folder / LOCK_FILE).unlink()

@@ -16,6 +16,7 @@ CORNER_COLOR = (255, 0, 255)
 GRID_COLOR = (0, 255, 255)
 MIN_WORKSPACE_POINTS = 100      # depth points a frame must have inside the workspace for the camera to see it
 MAX_CAMERA_DISTANCE = 10.0      # metres from the robot base; a camera farther away is a translation in millimetres
+MAX_BELOW_TABLE = 0.05          # metres below table_height a point may lie and still count (noise, a slope)
 
 
 @dataclass
@@ -69,6 +70,27 @@ def workspace_in_view(depth: np.ndarray, camera: CameraInfo, cal: Calibration) -
     if len(pts) < MIN_WORKSPACE_POINTS:
         raise _not_in_view(len(pts), cal)
     return pts
+
+
+def workspace_in_box(depth: np.ndarray, camera: CameraInfo, cal: Calibration) -> np.ndarray:
+    """``workspace_in_view``, then those points within the workspace's heights (``MAX_BELOW_TABLE`` below
+    table_height up to its top), refused (``CalibrationError``) when fewer than ``MIN_WORKSPACE_POINTS``: the
+    heightmaps would be empty or flat (a table height, or a camera height, that is far off)."""
+    pts = workspace_in_view(depth, camera, cal)
+    ws = cal.workspace
+    inside = (pts[:, 2] >= ws.z[0] - MAX_BELOW_TABLE) & (pts[:, 2] <= ws.z[1])
+    count = int(inside.sum())
+    if count < MIN_WORKSPACE_POINTS:
+        around = round(float(np.median(pts[:, 2])), 3) + 0.0
+        raise CalibrationError(
+            f"only {count} of the {len(pts)} depth points above the workspace lie within its heights (z from "
+            f"{ws.z[0] - MAX_BELOW_TABLE:g} to {ws.z[1]:g} m: from table_height {ws.z[0]:g} m up to the workspace "
+            f"height {ws.z[1] - ws.z[0]:g} m above it); they lie around z {around:g} m, so the heightmaps would be "
+            "empty",
+            source=cal.source, field="table_height",
+            fix="run 'iosg calibrate table' to fit table_height, and check the camera_to_robot translation (metres; "
+                "its z is the camera's height above the robot base)")
+    return pts[inside]
 
 
 def _not_in_view(count: int, cal: Calibration) -> CalibrationError:
@@ -203,5 +225,5 @@ def capture_for_check(camera, cal: Calibration):
     return intrinsics, rgb, depth, repair
 
 
-__all__ = ["calibration_check", "fit_table", "workspace_points", "workspace_in_view", "TableFit", "CheckResult",
-           "workspace_corners", "capture_for_check"]
+__all__ = ["calibration_check", "fit_table", "workspace_points", "workspace_in_view", "workspace_in_box", "TableFit",
+           "CheckResult", "workspace_corners", "capture_for_check"]

@@ -226,6 +226,14 @@ def _saved_train_config(last: Path) -> dict:
     return saved
 
 
+def _saved_model_config(last: Path) -> dict:
+    """The model settings in a checkpoint's config.json (the weights are checked when the run loads them)."""
+    from iosg_cli.train.checkpoints import read_state
+
+    names = {f.name for f in fields(TSNConfig)}
+    return {k: v for k, v in read_state(last / "config.json").items() if k in names}
+
+
 def resumed_configs(run_dir: str | Path, model_options: dict, train_options: dict,
                     resume: bool = True) -> tuple[TSNConfig, TSNTrainConfig]:
     """The model and training settings of a run: the options given (None: not given), else (``resume``) what
@@ -235,7 +243,7 @@ def resumed_configs(run_dir: str | Path, model_options: dict, train_options: dic
     run_dir = Path(run_dir)
     last = last_checkpoint(run_dir) if resume and run_dir.is_dir() and _run_record(run_dir) is not None else None
     if last is not None:
-        model, train = load_tsn(last).config.to_dict(), _saved_train_config(last)
+        model, train = _saved_model_config(last), _saved_train_config(last)
     given = {k: v for k, v in train_options.items() if v is not None}
     if "checkpoint_every" in given:
         given["val_every"] = given["checkpoint_every"]
@@ -266,8 +274,12 @@ def _refuse_changes(saved: dict, given: dict, source: Path) -> None:
 
 
 def _same(old, new) -> bool:
-    return (tuple(old) == tuple(new)) if isinstance(old, (list, tuple)) and isinstance(new, (list, tuple)) \
-        else old == new
+    """Equal settings (a list read back from JSON equals the tuple it was written from)."""
+    if isinstance(old, list):
+        old = tuple(old)
+    if isinstance(new, list):
+        new = tuple(new)
+    return old == new
 
 
 def check_run(run_dir: Path, model_config: TSNConfig, cfg: TSNTrainConfig, resume: bool) -> Path | None:
@@ -275,8 +287,7 @@ def check_run(run_dir: Path, model_config: TSNConfig, cfg: TSNTrainConfig, resum
     check_run_folder(run_dir)
     last = last_checkpoint(run_dir) if resume else None
     if last is not None:
-        saved_model = load_tsn(last).config.to_dict()          # checked as loading checks it
-        _refuse_changes(saved_model, model_config.to_dict(), last / "config.json")
+        _refuse_changes(_saved_model_config(last), model_config.to_dict(), last / "config.json")
         _refuse_changes(_saved_train_config(last), asdict(cfg), last / "trainer_state.json")
     return last
 
@@ -303,7 +314,8 @@ def train_tsn(data_dir: str | Path, run_dir: str | Path, model_config: TSNConfig
     returns the history.
 
     The run folder is locked for the run (``run_lock``). A folder ``iosg train-tsn`` did not make, and a
-    resumed run given other settings (``FREE`` ones apart), are refused before anything is written (``check_run``).
+    resumed run given other settings (``FREE`` ones apart), are refused before anything is written
+    (``check_run``).
     """
     from iosg_cli.run_lock import folder_lock
     from iosg_cli.train.plots import training_curve

@@ -125,7 +125,7 @@ def coordinator_folder(path: str | Path, variant: str | None = None) -> Path:
     ``variant`` part (default "iosg": coordinator/) of a bundle: a train-dqn run folder, one of its
     checkpoints/<iteration>/, a train-classifiers output or a zoo bundle such as zoo:coordination-default."""
     from iosg_cli.errors import IosgError
-    from iosg_cli.models.bundle import BUNDLE_FOLDERS, check_bundle_parts
+    from iosg_cli.models.bundle import BUNDLE_FOLDERS, PART_KINDS, check_bundle_parts
     from iosg_cli.zoo.resolve import resolve_model
 
     folder = Path(resolve_model(path))
@@ -136,11 +136,18 @@ def coordinator_folder(path: str | Path, variant: str | None = None) -> Path:
         return folder
     part = folder / BUNDLE_FOLDERS.get(variant or "iosg", "coordinator")
     if not (part / "config.json").is_file():
-        if folder.is_dir() and any(p.is_dir() for p in folder.iterdir() if p.name in BUNDLE_FOLDERS.values()):
+        parts = [p.name for p in folder.iterdir() if p.is_dir() and p.name in PART_KINDS] if folder.is_dir() else []
+        if any(name in BUNDLE_FOLDERS.values() for name in parts):
             other = next(v for v in BUNDLE_FOLDERS if v != (variant or "iosg"))
             raise IosgError(f"no {part.name}/config.json in the bundle", source=str(folder),
                             fix=f"train the {variant or 'iosg'} coordinator (iosg train-classifiers writes "
                                 f"OUT/{part.name}/), or use the bundle's {other!r} one")
+        if parts:                            # dqn/ alone: a checkpoint from before the coordinators learn
+            raise IosgError(f"the bundle holds {', '.join(f'{p}/' for p in parts)} but no coordinator yet "
+                            f"(no {part.name}/)", source=str(folder),
+                            fix="give a later checkpoint of the run (train-dqn trains the coordinators from stage 2 "
+                                "on), or train them with 'iosg train-classifiers --kind coordinator --data RUN --out "
+                                "OUT' and give OUT")
         return folder                        # load_checkpoint says what is missing
     check_bundle_parts(folder)
     return part
