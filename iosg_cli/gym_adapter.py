@@ -56,6 +56,9 @@ def resolve_scenes(scenes) -> list:
     fix = "give a shipped group name such as 'coordination', scene files or folders, Scene objects, or a list of them"
     if isinstance(scenes, (str, Path, Scene)):
         items = [scenes]
+    elif isinstance(scenes, (bytes, bytearray, dict)):
+        raise ArgumentError(f"scenes must be a name, a path, a Scene or a list of them, not {type(scenes).__name__} "
+                            f"{scenes!r:.80}", source="scenes", fix=fix)
     else:
         try:
             items = list(scenes) if scenes is not None else []
@@ -71,7 +74,7 @@ def resolve_scenes(scenes) -> list:
         else:
             raise ArgumentError(f"cannot use {type(item).__name__} {item!r} as a scene", source="scenes", fix=fix)
     if not found:
-        raise IosgError("no scenes given", source="scenes",
+        raise ArgumentError("no scenes given", source="scenes",
                         fix="give a shipped group name such as 'coordination', scene files or folders")
     return found
 
@@ -115,17 +118,17 @@ class TabletopGymEnv(gymnasium.Env):
         from iosg_cli.tasks.task import TASK_TYPES
 
         if render_mode is not None and render_mode not in RENDER_MODES:
-            raise IosgError(f"unknown render mode {render_mode!r}", source="render_mode",
+            raise ArgumentError(f"unknown render mode {render_mode!r}", source="render_mode",
                             fix="give render_mode='rgb_array' or leave it out")
         if task is not None and task not in TASK_TYPES:
-            raise IosgError(f"unknown task {task!r}", source="task",
+            raise ArgumentError(f"unknown task {task!r}", source="task",
                             fix=f"give one of {', '.join(TASK_TYPES)}, or None for each scene's own task")
         if max_motions is not None and (isinstance(max_motions, bool) or not isinstance(max_motions, int)
                                         or max_motions < 1):
-            raise IosgError(f"max_motions must be a positive whole number, not {max_motions!r}",
+            raise ArgumentError(f"max_motions must be a positive whole number, not {max_motions!r}",
                             source="max_motions", fix="give e.g. max_motions=5, or None for the protocol's limit")
         if isinstance(num_rotations, bool) or not isinstance(num_rotations, int) or num_rotations < 1:
-            raise IosgError(f"num_rotations must be a positive whole number, not {num_rotations!r}",
+            raise ArgumentError(f"num_rotations must be a positive whole number, not {num_rotations!r}",
                             source="num_rotations", fix=f"give e.g. num_rotations={DEFAULT_NUM_ROTATIONS}")
         loaded = resolve_scenes(scenes)
         overrides = {k: v for k, v in (("task", task), ("max_motions", max_motions)) if v is not None}
@@ -169,6 +172,10 @@ class TabletopGymEnv(gymnasium.Env):
             raise ArgumentError(f"options must be a dict, not {type(options).__name__} {options!r}",
                                 source="reset", field="options",
                                 fix="give options={'scene': index or name}, or leave options out")
+        unknown = sorted(str(k) for k in (options or {}) if k != "scene")
+        if unknown:
+            raise ArgumentError(f"unknown option {unknown[0]!r}", source="reset", field="options",
+                                fix="the one option is 'scene': options={'scene': index or name}")
         super().reset(seed=seed)
         chosen = self._pick(options or {})
         problems = []
@@ -260,7 +267,7 @@ class TabletopGymEnv(gymnasium.Env):
         for s in self.scenes:
             if key in (s.name, _scene_label(s)):
                 return s
-        raise IosgError(f"no scene {key!r} among {', '.join(s.name for s in self.scenes)}", source="options",
+        raise ArgumentError(f"no scene {key!r} among {', '.join(s.name for s in self.scenes)}", source="options",
                         field="scene", fix=f"give an index below {len(self.scenes)} or one of the names listed")
 
     def _load(self, scene, sim_seed: int):
@@ -303,7 +310,9 @@ class TabletopGymEnv(gymnasium.Env):
 def register() -> None:
     """Register ``iosg/Tabletop-v0`` with gymnasium (done on importing this module; safe to repeat)."""
     if ENV_ID not in gymnasium.registry:
-        gymnasium.register(id=ENV_ID, entry_point="iosg_cli.gym_adapter:TabletopGymEnv")
+        # without gymnasium's passive checker by default: a first reset() that raises (a bad option) leaves it unable
+        # to check the first step, which then fails with its own TypeError; gymnasium's check_env passes (tested)
+        gymnasium.register(id=ENV_ID, entry_point="iosg_cli.gym_adapter:TabletopGymEnv", disable_env_checker=True)
 
 
 register()

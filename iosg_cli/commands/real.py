@@ -109,17 +109,20 @@ def run_real_command(
                 "similarity_model": similarity_model, "max_motions": max_motions, "seed": seed,
                 "calibration": str(calibration or cal.source), "reference": str(reference or "<sim scene>")}
     config = RunConfig(policy, options, similarity, segmenter, similarity_model, max_motions, seed)
+    opened: dict = {}                               # what set-up got to: "robot", "recorder"
     with stop_signals_interrupt():                  # SIGTERM and SIGHUP stop the robot as Ctrl-C does
         try:
             cam, rob, view, recorder = _open_drivers(camera, cam_opts, robot, rob_opts, context, view, record,
-                                                     settings)
+                                                     settings, opened)
             result = _drive(cam, rob, cal, view, config, recorder, confirm)
             _report(result, out, record, {"camera": camera, "robot": robot, "policy": policy})
         except KeyboardInterrupt as exc:
             name = signal.Signals(exc.signum).name if isinstance(exc, SignalInterrupt) else "Ctrl-C"
-            err_console.print(f"[red]interrupted[/] by {name}: the robot was told to stop" +
-                              (f"; the record under {escape(str(record))} holds the motions so far" if record else ""),
-                              highlight=False)
+            done = ("the robot was told to stop" if "robot" in opened else
+                    f"before the robot {escape(robot)} was connected: nothing moved")
+            kept = (f"; the record under {escape(str(record))} holds the motions so far" if "recorder" in opened
+                    else "; no record was written" if record else "")
+            err_console.print(f"[red]interrupted[/] by {name}: {done}{kept}", highlight=False)
             raise typer.Exit(128 + exc.signum if isinstance(exc, SignalInterrupt) else 130)
         except OperatorStop as exc:
             err_console.print(f"[yellow]stopped[/]: {escape(str(exc))}", highlight=False)
@@ -139,18 +142,22 @@ def _report(result, out: Path | None, record: Path | None, names: dict) -> None:
         console.print(f"record: {escape(str(record))}", highlight=False)
 
 
-def _open_drivers(camera: str, cam_opts: dict, robot: str, rob_opts: dict, context, view, record, settings: dict):
-    """(camera, robot, reference view, recorder or None); whatever was opened is stopped and closed on failure."""
+def _open_drivers(camera: str, cam_opts: dict, robot: str, rob_opts: dict, context, view, record, settings: dict,
+                  opened: dict):
+    """(camera, robot, reference view, recorder or None); whatever was opened is stopped and closed on failure.
+    ``opened`` gets "robot" once the robot is connected and "recorder" once the record is started."""
     from iosg_cli.real.record import RunRecorder
     from iosg_cli.real.setup import close_drivers, open_camera, open_robot
 
     cam = rob = None
     try:
         cam = open_camera(camera, cam_opts, context)
-        rob = open_robot(robot, rob_opts, context)
+        rob = opened["robot"] = open_robot(robot, rob_opts, context)
         if view is None:
             view = cam.reference_view()
         recorder = RunRecorder(record, settings) if record is not None else None
+        if recorder is not None:
+            opened["recorder"] = recorder
     except BaseException:
         close_drivers(cam, rob)
         raise

@@ -38,7 +38,7 @@ def train_tsn_command(
                                                                 "repeatable. For leave-one-source-out checks."),
     seed: int = typer.Option(None, "--seed", help="Default 0."),
     threads: int = typer.Option(2, "--threads", min=1, max=256, help="CPU threads for torch."),
-    fresh: bool = typer.Option(False, "--fresh", help="Ignore existing checkpoints in --run."),
+    fresh: bool = typer.Option(False, "--fresh", help="Start a new run, never resuming (a --run folder that already holds checkpoints is refused)."),
 ):
     """Train a TSN on CPU (episodes of objects, BCE + batch-hard triplet, Adam), resuming exactly."""
     from iosg_cli.errors import IosgError

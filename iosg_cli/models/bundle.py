@@ -21,11 +21,15 @@ def check_bundle_parts(folder: str | Path) -> None:
         if not config_file.is_file():
             continue
         config = read_config(config_file)
+        found = None if isinstance(config, dict) else f"a config.json that is not an object ({type(config).__name__})"
         config = config if isinstance(config, dict) else {}
         found_kind, found_variant = config.get("type"), config.get("variant")
         if found_kind == kind and (variant is None or found_variant == variant):
             continue
-        found = f"a {found_kind!r} checkpoint" + (f" of variant {found_variant!r}" if found_variant is not None else "")
+        if found is None:
+            found = (f"a {found_kind!r} checkpoint" if found_kind is not None else "a config.json with no type") + \
+                (f" of variant {found_variant!r}" if found_variant is not None else
+                 " of no variant" if variant is not None and found_kind == kind else "")
         expected = f"a {kind!r} checkpoint" + (f" of variant {variant!r}" if variant is not None else "")
         fix = (f"put the {variant} coordinator in {part}/ (train-classifiers writes it to OUT/{part}/)" if variant
                else f"put the DQN of a train-dqn run in {part}/")

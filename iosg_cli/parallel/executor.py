@@ -28,6 +28,7 @@ from iosg_cli.parallel.shipping import FileView, Shipment
 BACKENDS = ("local", "ray")
 LOCAL_RAY_SYSTEM = {"worker_niceness": 0}     # a Ray instance started here: workers at normal priority
 PROBE_SECONDS = 2.0                           # how long --ray-address HOST:PORT may take to accept a connection
+HTTP2_PREFACE = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n" + bytes(3) + b"\x04" + bytes(5)   # + an empty SETTINGS frame
 
 
 @dataclass(frozen=True)
@@ -63,19 +64,40 @@ def _host_port(address: str) -> tuple[str, int]:
 
 
 def probe_ray_address(address: str, timeout: float = PROBE_SECONDS) -> None:
-    """Refuse a Ray address where nothing accepts a TCP connection within ``timeout`` seconds (Ray itself
-    would retry for minutes)."""
+    """Refuse a Ray address where nothing accepts a TCP connection within ``timeout`` seconds, or where what
+    answers does not speak gRPC (HTTP/2: Ray's GCS and client server answer the connection preface with a SETTINGS
+    frame); Ray itself would retry for minutes."""
     import socket
 
     host, port = _host_port(address)
     try:
-        with socket.create_connection((host, port), timeout=timeout):
-            pass
+        sock = socket.create_connection((host, port), timeout=timeout)
     except OSError as exc:
         reason = "timed out" if isinstance(exc, TimeoutError) else (exc.strerror or str(exc) or type(exc).__name__)
         raise IosgError(f"no Ray cluster answers at {address} ({reason})", source="--ray-address",
                         fix="start the cluster there with 'ray start --head' (and 'ray start --address HEAD:6379' on "
                             "the other nodes), or leave --ray-address out for a local instance") from None
+    head, said = b"", f"no answer within {timeout:g} s"
+    with sock:
+        try:
+            sock.settimeout(timeout)
+            sock.sendall(HTTP2_PREFACE)
+            while len(head) < 9:
+                chunk = sock.recv(9 - len(head))
+                if not chunk:
+                    said = "it closed the connection"
+                    break
+                head += chunk
+        except OSError as exc:                            # no answer in time, or the connection reset
+            if not isinstance(exc, TimeoutError):
+                said = "it closed the connection"
+    if len(head) < 9 or head[3] != 0x04:                 # the frame type of SETTINGS
+        said = f"it answered {head!r}" if head else said
+        raise IosgError(f"what listens at {address} is not a Ray cluster: it does not speak gRPC ({said})",
+                        source="--ray-address",
+                        fix="give the port of the head node's GCS, as 'ray start --head' prints it (6379 by default; "
+                            "ray://HOST:10001 for a Ray client server), or leave --ray-address out for a local "
+                            "instance")
 
 
 def _exit_when_orphaned(parent: int, interval: float = 0.25) -> None:

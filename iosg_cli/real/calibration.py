@@ -27,8 +27,33 @@ class CalibrationError(IosgError):
     """A calibration file that cannot be used."""
 
 
+# an example for each list field, shown in its fix (a list of zeros would be a wrong answer for most of them)
+VECTOR_EXAMPLES = {"camera.depth_range": "[0.05, 2.0] (metres)", "camera_to_robot.translation": "[0.5, 0.0, 0.75] "
+                   "(metres)", "camera_to_robot.quaternion": "[0.0, 1.0, 0.0, 0.0] (x, y, z, w)",
+                   "workspace.x": "[0.276, 0.724] (metres)", "workspace.y": "[-0.224, 0.224] (metres)",
+                   "limits.x": "[0.176, 0.824] (metres)", "limits.y": "[-0.324, 0.36] (metres)",
+                   "limits.z": "[0.005, 0.35] (metres)", "tool.offset": "[0.0, 0.0, 0.0] (metres)",
+                   "poses.home": "[0.30, 0.35, 0.30] (metres)", "poses.drop": "[0.50, 0.30, 0.10] (metres)"}
+
+
 class _Section(YamlSection):
     error_type = CalibrationError
+
+    def vector(self, key: str, n: int, default=None):
+        """A list of ``n`` finite numbers; an entry that is not one (.nan, .inf, text) is named with its place."""
+        if not self.has(key):
+            return default
+        value, field = self.data[key], self.sub(key)
+        example = VECTOR_EXAMPLES.get(field, f"[{', '.join(['0.0'] * n)}]")
+        if not isinstance(value, (list, tuple)) or len(value) != n:
+            raise self.error(f"must be a list of {n} numbers, got {quote(value)}", f"write e.g. {example}",
+                             field=field)
+        for k, v in enumerate(value):
+            if not _finite_number(v):
+                number = isinstance(v, (int, float)) and not isinstance(v, bool)
+                raise self.error(f"entry {k + 1} of {n} is {quote(v)}, not a {'finite ' if number else ''}number",
+                                 f"write {n} numbers, e.g. {example}, with no .nan or .inf", field=field)
+        return tuple(float(v) for v in value)
 
 
 @dataclass(frozen=True)

@@ -164,11 +164,19 @@ class RealEnv:
         return StepResult(action, outcome, grasped="object" if reply.held else None, grasped_target=held_target)
 
     def _checked(self, reply, command: RobotCommand) -> RobotReply:
-        """The driver's reply, refused unless it is a RobotReply whose numbers are all finite."""
+        """The driver's reply, refused unless it is a RobotReply (held a bool, held_target a bool or None, detail a
+        dict) whose numbers are all finite."""
         source = f"robot {self.robot.name}"
         if not isinstance(reply, RobotReply):
             raise RobotError(f"the driver returned {type(reply).__name__}, not a RobotReply", source=source,
                              fix="fix the robot driver")
+        for name, value, kinds, what in (("held", reply.held, (bool, np.bool_), "true or false"),
+                                         ("held_target", reply.held_target, (bool, np.bool_, type(None)),
+                                          "true, false or None"), ("detail", reply.detail, dict, "a dict")):
+            if not isinstance(value, kinds):
+                raise RobotError(f"the reply to {command.kind} {command.index} has {name} = {value!r:.80}, not {what}",
+                                 source=source, fix="fix the robot driver: RobotReply(held=bool, held_target=bool or "
+                                                    "None, detail=dict)")
         where = non_finite(reply.detail, "detail")
         if where is not None:
             raise RobotError(f"the reply to {command.kind} {command.index} has a number that is not finite at {where}",

@@ -40,6 +40,12 @@ class ReplayCamera:
 
     def capture(self) -> Frame:
         rgb_path, depth_path = frame_paths(self.folder, self.index)
+        if rgb_path.is_file() != depth_path.is_file() or (not rgb_path.is_file() and
+                                                          frame_paths(self.folder, self.index + 1)[0].is_file()):
+            missing = depth_path if rgb_path.is_file() else rgb_path
+            raise CameraError(f"frame {self.index} is missing from the record: no {missing.parent.name}/{missing.name}",
+                              source=f"camera replay {self.folder}",
+                              fix="the record is damaged: replay an undamaged copy, or record the run again")
         if not rgb_path.is_file() or not depth_path.is_file():
             raise CameraError(f"the record has no frame {self.index} (it holds {self.index} frames)",
                               source=f"camera replay {self.folder}",
@@ -91,8 +97,8 @@ class DryRunRobot:
         path = Path(answers).expanduser()
         if path.is_dir():
             self.recorded = read_marker(path / "run.json") or {}
-            steps = [s for s in read_steps(path) if s.get("reply")]
-            self.replies = [RobotReply(**{k: s["reply"][k] for k in ("held", "held_target", "detail")}) for s in steps]
+            steps = [s for s in read_steps(path) if isinstance(s, dict) and s.get("reply")]
+            self.replies = [_recorded_reply(s, path / "steps.jsonl") for s in steps]
             self.expected = [s.get("command") for s in steps]
             return
         items = path.read_text(encoding="utf-8").split() if path.is_file() else answers.split(",")
@@ -140,13 +146,24 @@ class DryRunRobot:
         return RobotReply(held, target, {"dry_run": True, "answer": answer})
 
     def _ran_out(self, command: RobotCommand) -> RobotError:
-        """The error for a replay that goes on where the recorded run stopped (a larger --max-motions, most often)."""
-        limit = self.recorded.get("max_motions")
+        """The error for a replay that goes on where the recorded run stopped: a larger --max-motions, a record of a
+        run that was interrupted or failed, or a record whose steps.jsonl is cut short."""
+        limit, status = self.recorded.get("max_motions"), self.recorded.get("status")
+        held = command.index                                 # the motions the record has replies for
         fix = ("the replayed run sent more motions than the recorded one; replay with the recorded run's settings "
                "(run.json: policy, policy_options, similarity, segmenter, seed, max_motions)")
         if isinstance(limit, int) and not isinstance(limit, bool):
-            fix = (f"the record was made with --max-motions {limit}: replay with --max-motions {limit} (run.json: "
-                   "max_motions), or a smaller limit")
+            if status in ("interrupted", "failed", "stopped", "running") and held < limit:
+                ended = "ended without finishing (it was killed)" if status == "running" else f"was {status}"
+                fix = (f"the recorded run {ended} after {held} motion(s) (run.json: status, message): " +
+                       (f"replay with --max-motions {held} to replay those" if held else "there is nothing to replay"))
+            elif held < limit:
+                fix = (f"the record holds replies for {held} motion(s) but its run went on (run.json: status "
+                       f"{status!r}, max_motions {limit}): its steps.jsonl is cut short; replay with --max-motions "
+                       f"{held}, or an undamaged copy of the record" if held else "its steps.jsonl holds no replies")
+            else:
+                fix = (f"the record was made with --max-motions {limit}: replay with --max-motions {limit} (run.json: "
+                       "max_motions), or a smaller limit")
         return RobotError(f"the recorded replies ran out at {command.kind} {command.index}", source="robot dry-run",
                           fix=fix)
 
@@ -155,6 +172,27 @@ class DryRunRobot:
 
     def close(self) -> None:
         """Nothing to release."""
+
+
+def _recorded_reply(step: dict, steps_file: Path) -> RobotReply:
+    """The driver reply a record's step holds, checked: ``held`` true or false, ``held_target`` true, false or null,
+    ``detail`` an object."""
+    reply = step["reply"]
+    problem = ("is not an object" if not isinstance(reply, dict) else
+               "has no boolean \"held\"" if not isinstance(reply.get("held"), bool) else
+               "has a \"held_target\" that is not true, false or null"
+               if not isinstance(reply.get("held_target"), (bool, type(None))) else
+               "has a \"detail\" that is not an object" if not isinstance(reply.get("detail", {}), dict) else None)
+    if problem is not None:
+        raise IosgError(f"the recorded reply of motion {step.get('index', '?')} {problem}: {_excerpt(reply)}",
+                        source=str(steps_file), field="reply",
+                        fix="the record is damaged: replay an undamaged copy, or record the run again")
+    return RobotReply(reply["held"], reply.get("held_target"), dict(reply.get("detail", {})))
+
+
+def _excerpt(value, size: int = 80) -> str:
+    text = json.dumps(value) if isinstance(value, (dict, list, str, int, float, bool, type(None))) else repr(value)
+    return text[:size] + (" ..." if len(text) > size else "")
 
 
 __all__ = ["ReplayCamera", "DryRunRobot"]

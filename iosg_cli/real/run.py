@@ -106,6 +106,9 @@ def load_reference(path: str | Path, mask: str | Path | None = None) -> Referenc
     import cv2
 
     path = Path(path)
+    if path.is_dir():
+        raise IosgError("is a folder, not a reference image", source=str(path),
+                        fix="give a PNG or JPEG of the target, or a run-real record's reference.npz")
     if not path.is_file():
         raise IosgError("reference image not found", source=str(path), fix="give a PNG or JPEG of the target")
     if path.suffix.lower() == ".npz":
@@ -120,6 +123,15 @@ def load_reference(path: str | Path, mask: str | Path | None = None) -> Referenc
             raise IosgError(f"cannot read it, it is cut short or damaged ({exc})", source=str(path),
                             fix="give an undamaged reference.npz from a run-real record (copy it again), or a "
                                 "PNG/JPEG of the target") from None
+        size = view.rgb.shape[:2]
+        for name, array, shape in (("rgb", view.rgb, (*size, 3)), ("depth", view.depth, size),
+                                   ("mask", view.mask, size)):
+            if view.rgb.ndim != 3 or array.shape != shape:
+                expected = "(H, W, 3)" if view.rgb.ndim != 3 else str(shape)
+                raise IosgError(f"not a reference view: {name} has shape {array.shape}, expected {expected}",
+                                source=str(path), field=name,
+                                fix="give a reference.npz from a run-real record (rgb (H, W, 3), depth and mask "
+                                    "(H, W)), or a PNG/JPEG")
     else:
         img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
         if img is None or img.ndim not in (2, 3):

@@ -44,7 +44,9 @@ def save_run_checkpoint(run_dir: Path, step: int, save_model, optimizer, trainer
         tensors, scalars = optimizer_tensors(optimizer)
         tensors["rng.torch"] = torch.get_rng_state()
         save_file(tensors, str(tmp / "optimizer.safetensors"))
-        (tmp / "trainer_state.json").write_text(json.dumps({**trainer_state, "optimizer": scalars}, indent=1))
+        # strict JSON: resume state is never rounded to null, so a non-finite number is a ValueError here
+        (tmp / "trainer_state.json").write_text(json.dumps({**trainer_state, "optimizer": scalars}, indent=1,
+                                                           allow_nan=False))
         give_ordinary_modes(tmp)          # mkdtemp makes 0700 and safetensors 0600: a plain mkdir / open()'s modes
         final = ckpt_root / f"{step:08d}"
         if final.exists():

@@ -292,6 +292,38 @@ def check_run(run_dir: Path, model_config: TSNConfig, cfg: TSNTrainConfig, resum
     return last
 
 
+def data_fingerprint(data_dir: str | Path, train: list) -> str:
+    """What a run learns from: the dataset's rendering settings and its training objects (not the folder's path,
+    so a moved dataset still resumes)."""
+    import hashlib
+
+    from iosg_cli.data.dataset import load_index
+
+    recipe = load_index(data_dir).get("config")
+    text = json.dumps({"config": recipe, "train": sorted(o.id for o in train)}, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def check_same_data(run_dir: Path, data_dir: str | Path, fingerprint: str) -> None:
+    """A resumed run trains on the data it started with: another dataset is refused, naming both."""
+    record = _run_record(run_dir) or {}
+    old = record.get("data_fingerprint")
+    if old is None or old == fingerprint:        # runs from before the fingerprint: not checked
+        return
+    raise IosgError(f"this run was trained on --data {record.get('data')}; --data {data_dir} holds other objects "
+                    "or other rendering settings", source=str(run_dir / RUN_FILE), field="data",
+                    fix=f"resume with --data {record.get('data')}, or train into a new --run folder")
+
+
+def check_fresh(run_dir: Path) -> None:
+    """--fresh never mixes a new run's checkpoints with an old one's (pruning would keep the old, higher steps)."""
+    last = last_checkpoint(run_dir) if run_dir.is_dir() else None
+    if last is not None:
+        raise IosgError(f"--fresh: the run folder already holds checkpoints (last: {last.name}); a new run would "
+                        "mix its checkpoints with them", source=str(run_dir), field="--fresh",
+                        fix="give a new --run folder, or leave --fresh out to resume this run")
+
+
 def _splits(data_dir: str | Path, cfg: TSNTrainConfig) -> tuple[list, list]:
     """The training and validation objects (without the left-out sources)."""
     train = load_split(data_dir, "train")
@@ -323,11 +355,15 @@ def train_tsn(data_dir: str | Path, run_dir: str | Path, model_config: TSNConfig
     run_dir = Path(run_dir)
     cfg = TSNTrainConfig(**{**asdict(cfg), "leave_out": tuple(cfg.leave_out)})
     check_run(run_dir, model_config, cfg, resume)
+    if not resume:
+        check_fresh(run_dir)
     torch.set_num_threads(cfg.threads)
     train, val = _splits(data_dir, cfg)
+    fingerprint = data_fingerprint(data_dir, train)
+    check_same_data(run_dir, data_dir, fingerprint)
     with folder_lock(run_dir, "train-tsn"):
         last = check_run(run_dir, model_config, cfg, resume)      # again, holding the folder
-        result = _train(data_dir, run_dir, model_config, cfg, train, val, last, progress)
+        result = _train(data_dir, run_dir, model_config, cfg, train, val, last, progress, fingerprint)
         training_curve(result["history"], run_dir / "training_curve.png")
     return result
 
@@ -348,7 +384,7 @@ def _restore(last: Path, optimizer, rng: np.random.Generator) -> tuple[int, list
 
 
 def _train(data_dir, run_dir: Path, model_config: TSNConfig, cfg: TSNTrainConfig, train: list, val: list,
-           last: Path | None, progress) -> dict:
+           last: Path | None, progress, fingerprint: str | None = None) -> dict:
     if last is not None:
         model = load_tsn(last)
     else:
@@ -361,7 +397,8 @@ def _train(data_dir, run_dir: Path, model_config: TSNConfig, cfg: TSNTrainConfig
     if last is not None:
         step, history = _restore(last, optimizer, rng)
     atomic_write_json(run_dir / RUN_FILE, {"command": "train-tsn", "model": model_config.to_dict(),
-                                           "train": asdict(cfg), "data": str(data_dir)})
+                                           "train": asdict(cfg), "data": str(data_dir),
+                                           "data_fingerprint": fingerprint})
     colours = mean_colours(train) if cfg.colour_neighbours > 0 else None
     t0 = time.perf_counter()
     while step < cfg.steps:

@@ -102,3 +102,33 @@ def test_run_real_refuses_a_tau_outside_0_1_before_any_driver_opens():
     res = iosg("run-real", "--camera", "sim", "--robot", "dry-run", "--tau", "nan")
     assert res.returncode == 2 and "--tau: the grasp threshold must be a number from 0 to 1, got nan" in res.stderr
     assert "fix:" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_eval_roc_names_a_checkpoint_taken_before_the_coordinators_learn(tmp_path):
+    run = tmp_path / "run"                                 # a train-dqn run stopped in stage 1: dqn/ only
+    early = run / "checkpoints" / "00000006"
+    shutil.copytree(ZOO_BUNDLE / "dqn", early / "dqn")
+    (run / "checkpoints" / "last").write_text("00000006\n")
+    png = tmp_path / "roc.png"
+    for model, variant in ((run, []), (early, ["--variant", "gti"])):
+        res = iosg("eval-roc", "--data", str(run), "--model", str(model), *variant, "--out", str(png),
+                   "--min-grasps", "2")
+        assert res.returncode == 2, res.stdout + res.stderr
+        part = "gti-coordinator" if variant else "coordinator"
+        assert f"{early}: the bundle holds dqn/ but no coordinator yet (no {part}/)" in res.stderr
+        assert "config.json not found" not in res.stderr and "Traceback" not in res.stderr
+        assert "a later checkpoint of the run" in res.stderr and "iosg train-classifiers" in res.stderr
+    assert not png.exists()
+
+
+def test_a_part_whose_config_is_not_an_object_or_has_no_type_is_named(tmp_path):
+    bundle = bundle_copy(tmp_path)
+    config = bundle / "coordinator" / "config.json"
+    for text, found in (("[1, 2]", "a config.json that is not an object (list)"),
+                        ('{"variant": "iosg"}', "a config.json with no type of variant 'iosg'")):
+        config.write_text(text)
+        with pytest.raises(IosgError) as err:
+            resolve_bundle(bundle)
+        assert err.value.source == str(config) and err.value.field == "type"
+        assert f"coordinator/ holds {found}, expected a 'iosg-coordinator' checkpoint" in err.value.message
+        assert "None" not in err.value.message

@@ -165,6 +165,37 @@ def test_a_closed_env_and_bad_arguments_raise_gymnasium_style_errors():
         assert isinstance(err.value, ValueError)
 
 
+def test_a_step_after_a_first_reset_that_raised_works():
+    env = gymnasium.make(ENV_ID, scenes=[one_block()], similarity=None)
+    try:
+        with pytest.raises(ArgumentError, match="no scene 5 among one") as err:
+            env.reset(options={"scene": 5})                  # a first reset refused: the env is still usable
+        assert isinstance(err.value, ValueError) and err.value.field == "scene"
+        env.reset(seed=0, options={"scene": 0})
+        obs, reward, terminated, truncated, info = env.step(np.array([0, 0, 10, 10]))
+        assert obs["depth"].shape == (H, W) and info["motions"] == 1
+    finally:
+        env.close()
+
+
+def test_more_bad_arguments_raise_argument_errors():
+    for kwargs, text in [({"scenes": b"coordination-01"}, "scenes: scenes must be a name, a path, a Scene or a list "
+                                                         "of them, not bytes b'coordination-01'"),
+                         ({"num_rotations": 0}, "num_rotations: num_rotations must be a positive whole number"),
+                         ({"max_motions": 0}, "max_motions: max_motions must be a positive whole number"),
+                         ({"task": "stacking"}, "task: unknown task 'stacking'")]:
+        with pytest.raises(ArgumentError) as err:
+            TabletopGymEnv(**{"scenes": [one_block()], "similarity": None, **kwargs})
+        assert str(err.value).startswith(text) and isinstance(err.value, ValueError)
+    env = TabletopGymEnv(scenes=[one_block()], similarity=None)
+    try:
+        with pytest.raises(ArgumentError, match="reset: options: unknown option 'scnee'") as err:
+            env.reset(options={"scnee": 0})
+        assert "options={'scene': index or name}" in err.value.fix
+    finally:
+        env.close()
+
+
 def test_scenes_resolve_from_shipped_names_and_options_are_checked(tmp_path):
     env = TabletopGymEnv(scenes="coordination", task="search-and-grasp", similarity=None)
     try:

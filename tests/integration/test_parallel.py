@@ -89,6 +89,60 @@ def test_a_ray_address_where_nothing_listens_fails_within_seconds(tmp_path):
     assert time.monotonic() - started < 30                 # interpreter start and importing Ray included
 
 
+def test_a_ray_address_where_something_else_listens_fails_within_seconds(tmp_path):
+    import socket
+    import threading
+
+    def answer_http(listener):                 # a web server on the port, say, instead of Ray's GCS
+        while True:
+            try:
+                conn, _ = listener.accept()
+            except OSError:
+                return
+            with conn:
+                conn.recv(64)
+                conn.sendall(b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n")
+
+    with socket.socket() as silent, socket.socket() as web:
+        for sock in (silent, web):
+            sock.bind(("127.0.0.1", 0))
+            sock.listen(4)
+        threading.Thread(target=answer_http, args=(web,), daemon=True).start()
+        for sock, said in ((silent, "no answer within 2 s"), (web, "it answered b'HTTP/1.1 '")):
+            address = f"127.0.0.1:{sock.getsockname()[1]}"
+            started = time.monotonic()
+            with pytest.raises(IosgError) as err:
+                ExecutorConfig("ray", 2, address).validate()
+            assert time.monotonic() - started < 5
+            assert err.value.source == "--ray-address"
+            assert f"what listens at {address} is not a Ray cluster: it does not speak gRPC ({said})" in \
+                err.value.message
+            assert "'ray start --head' prints it" in err.value.fix and "leave --ray-address out" in err.value.fix
+        address = f"127.0.0.1:{silent.getsockname()[1]}"
+        out = tmp_path / "r.json"
+        started = time.monotonic()
+        r = subprocess.run([sys.executable, "-m", "iosg_cli", "eval", "coordination-01", "--policy", "random",
+                            "--trials", "1", "--backend", "ray", "--ray-address", address, "--out", str(out)],
+                           capture_output=True, text=True, timeout=90)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert f"--ray-address: what listens at {address} is not a Ray cluster" in r.stderr and "fix:" in r.stderr
+    assert "Traceback" not in r.stderr and not out.exists()
+    assert time.monotonic() - started < 30                 # interpreter start and importing Ray included
+
+
+def test_a_ray_address_of_a_real_cluster_passes_the_probe():
+    import ray
+
+    from iosg_cli.parallel.executor import probe_ray_address
+
+    ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+    try:
+        port = ray.get_runtime_context().gcs_address.rsplit(":", 1)[1]
+        probe_ray_address(f"127.0.0.1:{port}")          # Ray's GCS answers the HTTP/2 preface: no error
+    finally:
+        ray.shutdown()
+
+
 def test_eval_with_an_unknown_backend_fails_clearly_and_writes_nothing(tmp_path):
     out = tmp_path / "r.json"
     r = iosg("eval", "coordination-01", "--backend", "dask", "--trials", "1", "--out", str(out))

@@ -179,3 +179,162 @@ def test_a_replayed_reply_with_a_non_finite_number_is_refused(dry_record, tmp_pa
     assert "robot dry-run: the reply to" in res.stderr and "not finite at detail.pose[1]" in res.stderr
     status = strict_loads((record / "run.json").read_text())
     assert status["status"] == "failed" and strict_steps(record) == []
+
+
+def _camera_height_typo(data):
+    data["camera_to_robot"]["matrix"][2][3] = 7.5              # 0.75 m written as 7.5
+
+
+def _table_far_below(data):
+    data["table_height"] = -1.0
+
+
+@pytest.mark.parametrize("change, around", [(_camera_height_typo, "around z 6.75 m"),
+                                            (_table_far_below, "around z 0 m")])
+def test_run_real_refuses_a_calibration_whose_heights_leave_the_heightmaps_empty(tmp_path, change, around):
+    cal, record, out = _calibration_file(tmp_path, change), tmp_path / "rec", tmp_path / "out.json"
+    with Controller("normal") as controller:
+        res = iosg("run-real", *sim_args(*FAST), "--calibration", str(cal), "--robot", "tcp-json", "--robot-opt",
+                   f"port={controller.port}", "--record", str(record), "--out", str(out))
+        motions = [m for m in controller.messages() if isinstance(m, dict) and m.get("type") in ("push", "grasp")]
+    assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
+    assert f"{cal}: table_height: only 0 of the" in res.stderr and "lie within its heights" in res.stderr
+    assert around in res.stderr and "so the heightmaps would be empty" in res.stderr
+    assert "iosg calibrate table" in res.stderr and "camera_to_robot translation" in res.stderr
+    assert motions == [] and not out.exists()
+    status = strict_loads((record / "run.json").read_text())
+    assert status["status"] == "failed" and "heightmaps would be empty" in status["message"]
+    assert strict_steps(record) == []
+
+
+def test_a_stop_signal_before_the_robot_answers_says_nothing_moved(tmp_path):
+    import socket
+
+    record = tmp_path / "rec"
+    with socket.socket() as listener:                            # a controller that never answers the hello
+        listener.bind(("127.0.0.1", 0))
+        listener.listen(1)
+        proc = subprocess.Popen([sys.executable, "-m", "iosg_cli", "run-real", *sim_args(*FAST), "--robot",
+                                 "tcp-json", "--robot-opt", f"port={listener.getsockname()[1]}", "--robot-opt",
+                                 "connect_timeout=60", "--record", str(record)],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            listener.settimeout(120)
+            conn, _ = listener.accept()
+            with conn:
+                conn.settimeout(30)
+                assert b"hello" in conn.recv(4096)
+                proc.send_signal(signal.SIGTERM)
+                _, err = proc.communicate(timeout=30)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+    assert proc.returncode == 143, err
+    assert "interrupted by SIGTERM: before the robot tcp-json was connected: nothing moved; no record was " \
+           "written" in err
+    assert "told to stop" not in err and "holds the motions" not in err and "Traceback" not in err
+    assert not (record / "run.json").exists()
+
+
+def _reply_of_text(reply):
+    return "held"
+
+
+def _held_as_text(reply):
+    return {**reply, "held": "yes"}
+
+
+def _detail_as_list(reply):
+    return {**reply, "detail": [1, 2]}
+
+
+@pytest.mark.parametrize("damage, words", [(_reply_of_text, 'is not an object: "held"'),
+                                           (_held_as_text, 'has no boolean "held"'),
+                                           (_detail_as_list, 'has a "detail" that is not an object')])
+def test_a_damaged_reply_in_a_replayed_record_is_one_clear_error(dry_record, tmp_path, damage, words):
+    copy = tmp_path / "rec"
+    shutil.copytree(dry_record, copy)
+    steps = strict_steps(copy)
+    steps[0]["reply"] = damage(steps[0]["reply"])
+    (copy / "steps.jsonl").write_text("".join(json.dumps(s) + "\n" for s in steps))
+    res = replay(copy, "--max-motions", "2")
+    assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
+    assert f"{copy / 'steps.jsonl'}: reply: the recorded reply of motion 0 {words}" in res.stderr
+    assert "the record is damaged" in res.stderr and "numbers where numbers are expected" not in res.stderr
+
+
+def test_a_replay_of_an_interrupted_or_cut_short_record_says_so(dry_record, tmp_path):
+    interrupted, cut = tmp_path / "interrupted", tmp_path / "cut"
+    for copy in (interrupted, cut):
+        shutil.copytree(dry_record, copy)
+        lines = (copy / "steps.jsonl").read_text().splitlines()
+        (copy / "steps.jsonl").write_text(lines[0] + "\n" + lines[1][:len(lines[1]) // 2])   # motion 1 cut short
+    status = strict_loads((interrupted / "run.json").read_text())
+    (interrupted / "run.json").write_text(json.dumps({**status, "status": "interrupted",
+                                                      "message": "stopped by SIGTERM"}))
+    res = replay(interrupted, "--max-motions", "2")
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert "the recorded replies ran out at" in res.stderr and "--max-motions 2" not in res.stderr
+    assert "the recorded run was interrupted after 1 motion(s)" in res.stderr
+    assert "replay with --max-motions 1 to replay those" in res.stderr
+    res = replay(cut, "--max-motions", "2")
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert "the record holds replies for 1 motion(s) but its run went on" in res.stderr
+    assert "its steps.jsonl is cut short; replay with --max-motions 1" in res.stderr
+    assert replay(cut, "--max-motions", "1").returncode == 0
+
+
+def test_a_missing_frame_or_a_misshapen_reference_in_a_replay_is_named(dry_record, tmp_path):
+    copy = tmp_path / "rec"
+    shutil.copytree(dry_record, copy)
+    (copy / "frames" / "000001_rgb.png").unlink()
+    res = replay(copy, "--max-motions", "2")
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert "frame 1 is missing from the record: no frames/000001_rgb.png" in res.stderr
+    assert "the record is damaged" in res.stderr and "decisions differ" not in res.stderr
+    import numpy as np
+
+    reference = tmp_path / "reference.npz"
+    with np.load(dry_record / "reference.npz") as data:
+        np.savez(reference, rgb=data["rgb"], depth=data["depth"][:10], mask=data["mask"])
+    res = replay(dry_record, "--max-motions", "2", reference=reference)
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert f"{reference}: depth: not a reference view: depth has shape (10, 480), expected (360, 480)" in res.stderr
+    res = replay(dry_record, "--max-motions", "2", reference=tmp_path)
+    assert res.returncode == 2 and f"{tmp_path}: is a folder, not a reference image" in res.stderr
+
+
+def test_a_driver_reply_of_the_wrong_types_is_refused():
+    from iosg_cli.real.calibration import sim_calibration
+    from iosg_cli.real.drivers import DriverContext, RobotError, RobotReply
+    from iosg_cli.real.env import RealEnv
+    from iosg_cli.real.replay import DryRunRobot
+    from iosg_cli.real.sim_drivers import SimCamera
+    from iosg_cli.types import Action, Primitive
+
+    class TextReplies(DryRunRobot):                              # a driver of one's own, answering in words
+        name = "text-replies"
+
+        def __init__(self, context, reply):
+            super().__init__(context)
+            self.reply = reply
+
+        def execute(self, command):
+            self.sent.append(command)
+            return self.reply
+
+    cal = sim_calibration()
+    for reply, words in ((RobotReply("yes"), "held = 'yes', not true or false"),
+                         (RobotReply(True, "target"), "held_target = 'target', not true, false or None"),
+                         (RobotReply(False, None, [1]), "detail = [1], not a dict")):
+        context = DriverContext(calibration=cal, say=lambda text: None)          # a simulator of its own
+        camera = SimCamera(context, scene=SCENE)
+        env = RealEnv(camera, TextReplies(context, reply), cal, camera.reference_view())
+        try:
+            env.reset()
+            with pytest.raises(RobotError) as err:
+                env.step(Action(Primitive.GRASP, 0, 112, 112))
+            assert err.value.source == "robot text-replies" and words in err.value.message
+            assert "RobotReply(held=bool" in err.value.fix
+        finally:
+            env.close()

@@ -349,6 +349,30 @@ def test_train_tsn_refuses_foreign_folders_and_other_settings_on_resume(tiny_dat
     assert tree(foreign) == before
 
 
+def test_train_tsn_resumes_only_on_its_own_data_and_fresh_never_mixes_checkpoints(tiny_data, tmp_path):
+    run = tmp_path / "run"
+    res = iosg("train-tsn", "--data", str(tiny_data), "--run", str(run), "--steps", "2", "--width", "8",
+               "--checkpoint-every", "2", *TSN_OPTIONS)
+    assert res.returncode == 0, res.stderr
+    moved, other = tmp_path / "moved", tmp_path / "other"
+    shutil.copytree(tiny_data, moved)
+    shutil.copytree(tiny_data, other)
+    index = json.loads((other / "index.json").read_text())
+    dropped = next(e for e in index["objects"] if e["split"] == "train" and e["views"])
+    index["objects"].remove(dropped)                         # one training object fewer
+    (other / "index.json").write_text(json.dumps(index))
+    before = tree(run)
+    res = iosg("train-tsn", "--data", str(other), "--run", str(run), "--steps", "4", *TSN_OPTIONS)
+    refused(res, f"this run was trained on --data {tiny_data}", "resume with --data")
+    assert tree(run) == before
+    res = iosg("train-tsn", "--data", str(tiny_data), "--run", str(run), "--steps", "4", "--fresh", *TSN_OPTIONS)
+    refused(res, "--fresh: the run folder already holds checkpoints (last: 00000002)", "give a new --run folder")
+    assert tree(run) == before
+    res = iosg("train-tsn", "--data", str(moved), "--run", str(run), "--steps", "4", *TSN_OPTIONS)
+    assert res.returncode == 0, res.stderr                    # the same data in another folder resumes
+    assert (run / "checkpoints" / "last").read_text().strip() == "00000004"
+
+
 def test_train_tsn_refuses_a_run_folder_another_process_holds_and_a_damaged_checkpoint(tiny_data, tmp_path):
     run = tmp_path / "run"
     train_tsn(tiny_data, run, config_from_options(width=8),

@@ -60,7 +60,7 @@ def test_sim_calibration_matches_the_simulator_camera():
     (lambda d: d.update(table_height="high"), "table_height", "must be a number"),
     (lambda d: d.update(limits={"x": [0.4, 0.6]}), "limits", "not inside the limits"),
     (lambda d: d.update(limits={"z": [0.0, 0.1]}), "limits.z", "approach height"),
-    (lambda d: d["tool"].update(offset=[0.0, float("nan"), 0.0]), "tool.offset", "list of 3 numbers"),
+    (lambda d: d["tool"].update(offset=[0.0, float("nan"), 0.0]), "tool.offset", "entry 2 of 3 is nan"),
 ])
 def test_mistakes_name_file_field_and_fix(tmp_path, change, field, words):
     data = _valid()
@@ -111,3 +111,27 @@ def test_the_readme_example_is_a_valid_calibration(tmp_path):
     start = section.index("```yaml\n") + len("```yaml\n")
     cal = load_calibration(_write(tmp_path, section[start:section.index("```", start)]))
     assert cal.poses.home is not None and cal.poses.drop is not None and cal.workspace.shape == (224, 224)
+
+
+@pytest.mark.parametrize("change, field, words, example", [
+    (lambda d: d["tool"].update(offset=[0.0, float("nan"), 0.0]), "tool.offset",
+     "entry 2 of 3 is nan, not a finite number", "[0.0, 0.0, 0.0] (metres)"),
+    (lambda d: d.update(poses={"home": [0.3, float("inf"), 0.3]}), "poses.home",
+     "entry 2 of 3 is inf, not a finite number", "[0.30, 0.35, 0.30] (metres)"),
+    (lambda d: d["camera_to_robot"].update(translation=[0.5, "0.0", 0.8]), "camera_to_robot.translation",
+     "entry 2 of 3 is '0.0', not a number", "[0.5, 0.0, 0.75] (metres)"),
+    (lambda d: d["workspace"].update(x=[float("-inf"), 0.748]), "workspace.x",
+     "entry 1 of 2 is -inf, not a finite number", "[0.276, 0.724] (metres)"),
+    (lambda d: d.update(camera={"depth_range": [0.05, float("nan")]}), "camera.depth_range",
+     "entry 2 of 2 is nan, not a finite number", "[0.05, 2.0] (metres)"),
+    (lambda d: d.update(poses={"drop": [0.5, 0.3]}), "poses.drop", "must be a list of 3 numbers, got [0.5, 0.3]",
+     "[0.50, 0.30, 0.10] (metres)"),
+])
+def test_a_list_entry_that_is_not_a_finite_number_is_named(tmp_path, change, field, words, example):
+    data = _valid()
+    change(data)
+    path = _write(tmp_path, data)
+    with pytest.raises(CalibrationError) as err:
+        load_calibration(path)
+    assert err.value.source == str(path) and err.value.field == field and words in err.value.message
+    assert example in err.value.fix and "[0.0, 0.0, 0.0]" not in err.value.fix.replace(example, "")
