@@ -75,7 +75,7 @@ def resolve_scenes(scenes) -> list:
             raise ArgumentError(f"cannot use {type(item).__name__} {item!r} as a scene", source="scenes", fix=fix)
     if not found:
         raise ArgumentError("no scenes given", source="scenes",
-                        fix="give a shipped group name such as 'coordination', scene files or folders")
+                            fix="give a shipped group name such as 'coordination', scene files or folders")
     return found
 
 
@@ -119,17 +119,17 @@ class TabletopGymEnv(gymnasium.Env):
 
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise ArgumentError(f"unknown render mode {render_mode!r}", source="render_mode",
-                            fix="give render_mode='rgb_array' or leave it out")
+                                fix="give render_mode='rgb_array' or leave it out")
         if task is not None and task not in TASK_TYPES:
             raise ArgumentError(f"unknown task {task!r}", source="task",
-                            fix=f"give one of {', '.join(TASK_TYPES)}, or None for each scene's own task")
+                                fix=f"give one of {', '.join(TASK_TYPES)}, or None for each scene's own task")
         if max_motions is not None and (isinstance(max_motions, bool) or not isinstance(max_motions, int)
                                         or max_motions < 1):
             raise ArgumentError(f"max_motions must be a positive whole number, not {max_motions!r}",
-                            source="max_motions", fix="give e.g. max_motions=5, or None for the protocol's limit")
+                                source="max_motions", fix="give e.g. max_motions=5, or None for the protocol's limit")
         if isinstance(num_rotations, bool) or not isinstance(num_rotations, int) or num_rotations < 1:
             raise ArgumentError(f"num_rotations must be a positive whole number, not {num_rotations!r}",
-                            source="num_rotations", fix=f"give e.g. num_rotations={DEFAULT_NUM_ROTATIONS}")
+                                source="num_rotations", fix=f"give e.g. num_rotations={DEFAULT_NUM_ROTATIONS}")
         loaded = resolve_scenes(scenes)
         overrides = {k: v for k, v in (("task", task), ("max_motions", max_motions)) if v is not None}
         self.scenes = [replace(s, **overrides) if overrides else s for s in loaded]
@@ -268,7 +268,7 @@ class TabletopGymEnv(gymnasium.Env):
             if key in (s.name, _scene_label(s)):
                 return s
         raise ArgumentError(f"no scene {key!r} among {', '.join(s.name for s in self.scenes)}", source="options",
-                        field="scene", fix=f"give an index below {len(self.scenes)} or one of the names listed")
+                            field="scene", fix=f"give an index below {len(self.scenes)} or one of the names listed")
 
     def _load(self, scene, sim_seed: int):
         from iosg_cli.tasks.task import make_task

@@ -77,6 +77,9 @@ def probe_ray_address(address: str, timeout: float = PROBE_SECONDS) -> None:
         raise IosgError(f"no Ray cluster answers at {address} ({reason})", source="--ray-address",
                         fix="start the cluster there with 'ray start --head' (and 'ray start --address HEAD:6379' on "
                             "the other nodes), or leave --ray-address out for a local instance") from None
+    if os.environ.get("RAY_USE_TLS", "").lower() in ("1", "true"):
+        sock.close()                                      # a TLS cluster answers TLS only: the connection will do
+        return
     head, said = b"", f"no answer within {timeout:g} s"
     with sock:
         try:

@@ -130,7 +130,9 @@ def test_a_ray_address_where_something_else_listens_fails_within_seconds(tmp_pat
     assert time.monotonic() - started < 30                 # interpreter start and importing Ray included
 
 
-def test_a_ray_address_of_a_real_cluster_passes_the_probe():
+def test_a_ray_address_of_a_real_cluster_passes_the_probe(monkeypatch):
+    import socket
+
     import ray
 
     from iosg_cli.parallel.executor import probe_ray_address
@@ -141,6 +143,11 @@ def test_a_ray_address_of_a_real_cluster_passes_the_probe():
         probe_ray_address(f"127.0.0.1:{port}")          # Ray's GCS answers the HTTP/2 preface: no error
     finally:
         ray.shutdown()
+    monkeypatch.setenv("RAY_USE_TLS", "1")              # a TLS cluster answers TLS only: accepting is enough
+    with socket.socket() as silent:
+        silent.bind(("127.0.0.1", 0))
+        silent.listen(1)
+        probe_ray_address(f"127.0.0.1:{silent.getsockname()[1]}")
 
 
 def test_eval_with_an_unknown_backend_fails_clearly_and_writes_nothing(tmp_path):

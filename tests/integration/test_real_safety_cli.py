@@ -41,13 +41,21 @@ def sim_args(*extra):
     return ("--camera", "sim", "--camera-opt", f"scene={SCENE}", *extra)
 
 
+def _default_stop_signals():
+    """A child as a terminal starts it: a suite run under nohup would hand it an ignored SIGHUP, which run-real
+    rightly keeps ignoring."""
+    for signum in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT):
+        signal.signal(signum, signal.SIG_DFL)
+
+
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP])
 def test_a_stop_signal_mid_motion_stops_the_robot_like_ctrl_c(tmp_path, signum):
     record = tmp_path / "rec"
     with Controller("slow", delay=60) as controller:
         proc = subprocess.Popen([sys.executable, "-m", "iosg_cli", "run-real", *sim_args(*FAST), "--robot",
                                  "tcp-json", "--robot-opt", f"port={controller.port}", "--record", str(record)],
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                preexec_fn=_default_stop_signals)
         try:
             deadline = time.monotonic() + 120
             while not controller.commands_seen and time.monotonic() < deadline and proc.poll() is None:
@@ -217,7 +225,8 @@ def test_a_stop_signal_before_the_robot_answers_says_nothing_moved(tmp_path):
         proc = subprocess.Popen([sys.executable, "-m", "iosg_cli", "run-real", *sim_args(*FAST), "--robot",
                                  "tcp-json", "--robot-opt", f"port={listener.getsockname()[1]}", "--robot-opt",
                                  "connect_timeout=60", "--record", str(record)],
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                preexec_fn=_default_stop_signals)
         try:
             listener.settimeout(120)
             conn, _ = listener.accept()
