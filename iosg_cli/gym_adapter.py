@@ -39,7 +39,7 @@ class ArgumentError(IosgError, ValueError):
 
 
 class ClosedError(IosgError, gymnasium.error.ClosedEnvironmentError):
-    """``reset`` or ``step`` after ``close``."""
+    """``reset``, ``step`` or ``render`` after ``close``."""
 
 
 class ResetNeededError(IosgError, gymnasium.error.ResetNeeded):
@@ -91,6 +91,16 @@ def _reference_size(value, default: int) -> int:
                             f"not {value}", source="reference_size",
                             fix="give e.g. reference_size=64, or None for the scene's")
     return int(value)
+
+
+def _bool_entry(action, arr: np.ndarray) -> int | None:
+    """The index of the first of an action's 4 entries that is a bool (True is not the integer 1 here), else None."""
+    if arr.shape != (4,):
+        return None
+    if arr.dtype == np.bool_:
+        return 0
+    entries = action if isinstance(action, (list, tuple)) else arr.tolist() if arr.dtype == object else ()
+    return next((k for k, v in enumerate(entries) if isinstance(v, (bool, np.bool_))), None)
 
 
 def _scene_label(scene) -> str:
@@ -219,12 +229,14 @@ class TabletopGymEnv(gymnasium.Env):
         return self._observation(obs), reward, terminated, truncated, info
 
     def render(self):
+        self._check_open("render")
         if self.render_mode != "rgb_array" or self._obs is None:
             return None
         return np.array(self._obs.rgb, dtype=np.uint8, copy=True)
 
     def close(self):
-        """Disconnect the simulator; closing again does nothing, and reset / step then raise ``ClosedError``."""
+        """Disconnect the simulator; closing again does nothing, and reset / step / render then raise
+        ``ClosedError``."""
         self.sim.close()
         self._closed = True
         super().close()
@@ -240,6 +252,11 @@ class TabletopGymEnv(gymnasium.Env):
         """An action of the space as ``iosg_cli.types.Action``; anything else raises ``ActionError``."""
         arr = np.asarray(action)
         names = ("primitive", "r", "i", "j")
+        k = _bool_entry(action, arr)
+        if k is not None:
+            raise ActionError(f"{names[k]} = {bool(arr.flat[k])} is a bool, not a whole number (in {action!r})",
+                              source="action", field=names[k],
+                              fix="give whole numbers (primitive 0 push / 1 grasp), e.g. env.action_space.sample()")
         if arr.shape == (4,) and np.issubdtype(arr.dtype, np.floating) and not np.all(np.isfinite(arr)):
             k = int(np.flatnonzero(~np.isfinite(arr))[0])
             raise ActionError(f"{names[k]} = {arr[k]} is not a finite number (in {action!r})", source="action",

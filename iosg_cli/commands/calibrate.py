@@ -16,12 +16,14 @@ app = typer.Typer(help="Check a calibration (workspace drawn on the camera image
 
 
 def _frame(camera: str, camera_opt: list[str], calibration: Optional[Path]):
-    from iosg_cli.real.check import capture_for_check
+    from iosg_cli.real.check import capture_for_check, workspace_in_image
     from iosg_cli.real.drivers import DriverContext, parse_options
     from iosg_cli.real.setup import open_camera, resolve_calibration
 
     opts = parse_options(camera_opt, "--camera-opt")
     cal = resolve_calibration(calibration, camera, opts)
+    if cal.intrinsics is not None:                  # the corners in the image, before the camera is opened
+        workspace_in_image(cal.camera_info(cal.intrinsics), cal)
     cam = open_camera(camera, opts, DriverContext(calibration=cal, say=lambda text: console.print(escape(text))))
     return (cal, *capture_for_check(cam, cal))
 

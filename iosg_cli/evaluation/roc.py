@@ -189,11 +189,26 @@ def load_scores(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     try:
         scores = np.asarray(data["scores"], dtype=np.float64).ravel()
         labels = np.asarray(data["labels"], dtype=np.float64).ravel()
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise IosgError("scores and labels must be lists of numbers", source=str(path), fix=fix) from None
+    _check_probabilities(data["scores"], scores, str(path))
     if not np.isin(labels, (0, 1)).all():
         raise IosgError("labels must be 0 or 1", source=str(path), field="labels", fix=fix)
     return scores, labels.astype(np.int64)
+
+
+def _check_probabilities(raw, scores: np.ndarray, source: str) -> None:
+    """Refuse a score that is not a finite number in [0, 1] (a grasp confidence; true / false is not one), naming
+    its entry."""
+    entries = np.asarray(raw, dtype=object).ravel().tolist()
+    wrong = [isinstance(v, (bool, np.bool_)) or not (np.isfinite(s) and 0.0 <= s <= 1.0)
+             for v, s in zip(entries, scores.tolist())]
+    if any(wrong):
+        k = wrong.index(True)
+        raise IosgError(f"entry {k + 1} of {len(entries)} is {entries[k]!r}, not a finite number in [0, 1]",
+                        source=source, field="scores",
+                        fix="give grasp confidences p_c from 0 to 1 (a model's sigmoid output), with no NaN, "
+                            "Infinity or true / false")
 
 
 def roc_analysis(data=None, scores=None, model: str | None = None, up_to_iteration: int | None = None,

@@ -17,6 +17,7 @@ GRID_COLOR = (0, 255, 255)
 MIN_WORKSPACE_POINTS = 100      # depth points a frame must have inside the workspace for the camera to see it
 MAX_CAMERA_DISTANCE = 10.0      # metres from the robot base; a camera farther away is a translation in millimetres
 MAX_BELOW_TABLE = 0.05          # metres below table_height a point may lie and still count (noise, a slope)
+CORNER_MARGIN_PX = 2.0          # pixels a workspace corner may project beyond the image's edge (rounding)
 
 
 @dataclass
@@ -93,6 +94,59 @@ def workspace_in_box(depth: np.ndarray, camera: CameraInfo, cal: Calibration) ->
     return pts[inside]
 
 
+def workspace_in_image(camera: CameraInfo, cal: Calibration) -> dict[str, np.ndarray]:
+    """The workspace's corners on the table projected into the image (name -> (u, v)), refused
+    (``CalibrationError``) when one lies behind the camera or more than ``CORNER_MARGIN_PX`` beyond the image's
+    edge: the camera would never see the cells there, which would read as table height."""
+    names, points = zip(*workspace_corners(cal).items())
+    uv, depth = world_to_image(np.array(points), camera)
+    for name, point, pixel, z in zip(names, points, uv, depth):
+        beyond = _beyond_image(pixel, z, camera)
+        if beyond:
+            raise _corner_outside(name, point, pixel, beyond, camera, cal)
+    return dict(zip(names, uv))
+
+
+def _beyond_image(pixel: np.ndarray, z: float, camera: CameraInfo) -> str:
+    """How far ``pixel`` lies beyond the image (pixel centres at 0 .. width - 1), in words; '' when inside."""
+    if not (z > 0 and np.isfinite(pixel).all()):
+        return "behind the camera"
+    (u, v), w, h, m = pixel, camera.width - 0.5, camera.height - 0.5, CORNER_MARGIN_PX
+    sides = [(-0.5 - u, "left of the left edge"), (u - w, "right of the right edge"),
+             (-0.5 - v, "above the top edge"), (v - h, "below the bottom edge")]
+    return " and ".join(f"{d:.1f} px {side}" for d, side in sides if d > m)
+
+
+def _corner_outside(name: str, point: np.ndarray, pixel: np.ndarray, beyond: str, camera: CameraInfo,
+                    cal: Calibration) -> CalibrationError:
+    x, y, z = (round(float(c), 4) + 0.0 for c in point)
+    where = f"the workspace corner {name} (x {x:g}, y {y:g} m, on the table at z {z:g} m)"
+    if beyond == "behind the camera":
+        seen = f"{where} lies behind the camera"
+    else:
+        seen = f"{where} projects to pixel (u {pixel[0]:.1f}, v {pixel[1]:.1f}), {beyond} of the " \
+               f"{camera.width} x {camera.height} image"
+        edge = _table_point(np.clip(pixel, -0.5, [camera.width - 0.5, camera.height - 0.5]), camera, z)
+        if edge is not None:
+            seen += f"; the image's edge meets the table near x {edge[0]:.3f}, y {edge[1]:.3f} m"
+    return CalibrationError(
+        f"{seen}: the camera does not see that part of the workspace, whose cells would read as table height",
+        source=cal.source, field="workspace",
+        fix="shrink workspace x and y (metres, robot frame) to what the camera sees, or move the camera (and check "
+            "camera_to_robot: metres, not millimetres) so that it sees the whole workspace; then run 'iosg calibrate "
+            "check'")
+
+
+def _table_point(pixel: np.ndarray, camera: CameraInfo, table: float) -> np.ndarray | None:
+    """Where the ray through ``pixel`` meets the plane z = ``table`` (robot frame); None if it never does."""
+    pose = np.asarray(camera.pose, dtype=np.float64)
+    ray = pose[:3, :3] @ np.array([(pixel[0] - camera.cx) / camera.fx, (pixel[1] - camera.cy) / camera.fy, 1.0])
+    if abs(ray[2]) < 1e-12:
+        return None
+    t = (table - pose[2, 3]) / ray[2]
+    return pose[:3, 3] + t * ray if t > 0 else None
+
+
 def _not_in_view(count: int, cal: Calibration) -> CalibrationError:
     ws = cal.workspace
     message = (f"only {count} depth points of the frame fall inside the workspace (x {list(ws.x)}, y {list(ws.y)} m; "
@@ -113,8 +167,10 @@ def _not_in_view(count: int, cal: Calibration) -> CalibrationError:
 def fit_table(depth: np.ndarray, camera: CameraInfo, cal: Calibration, threshold: float = 0.003,
               iterations: int = 300, seed: int = 0) -> TableFit:
     """RANSAC plane fit (normal within 30 degrees of vertical) on the points above the workspace, refined by
-    least squares on its inliers. A frame that does not see the workspace is refused (``workspace_in_view``)."""
+    least squares on its inliers. A frame or a camera that does not see the whole workspace is refused
+    (``workspace_in_view``, ``workspace_in_image``)."""
     pts = workspace_in_view(depth, camera, cal)
+    workspace_in_image(camera, cal)
     ws = cal.workspace
     rng = np.random.default_rng(seed)
     sample = pts[rng.choice(len(pts), size=min(len(pts), 20000), replace=False)]
@@ -182,13 +238,15 @@ def _draw_workspace(rgb: np.ndarray, camera: CameraInfo, cal: Calibration, step:
 def calibration_check(rgb: np.ndarray, depth: np.ndarray, intrinsics: Intrinsics, cal: Calibration,
                       depth_repair: dict | None = None) -> CheckResult:
     """The check picture: camera image with the workspace grid and corners, colour and depth heightmaps, and the
-    table fit written under them. A frame that does not see the workspace is refused (``workspace_in_view``)."""
+    table fit written under them. A frame or a camera that does not see the whole workspace is refused
+    (``workspace_in_view``, ``workspace_in_image``)."""
     import cv2
 
     from iosg_cli.evaluation.record import depth_colormap, _fit, _label
 
     camera = cal.camera_info(intrinsics)
     workspace_in_view(depth, camera, cal)
+    workspace_in_image(camera, cal)
     drawn, corners = _draw_workspace(rgb, camera, cal)
     try:
         table = fit_table(depth, camera, cal)
@@ -225,5 +283,5 @@ def capture_for_check(camera, cal: Calibration):
     return intrinsics, rgb, depth, repair
 
 
-__all__ = ["calibration_check", "fit_table", "workspace_points", "workspace_in_view", "workspace_in_box", "TableFit",
-           "CheckResult", "workspace_corners", "capture_for_check"]
+__all__ = ["calibration_check", "fit_table", "workspace_points", "workspace_in_view", "workspace_in_box",
+           "workspace_in_image", "TableFit", "CheckResult", "workspace_corners", "capture_for_check"]

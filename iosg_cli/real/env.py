@@ -1,7 +1,7 @@
 """``RealEnv``: the Environment protocol on a camera and a robot driver, so that ``rollout`` runs on hardware.
 
-observe: capture -> depth repair -> the workspace in view, at its heights (else refused) -> heightmaps (calibration:
-intrinsics, camera-to-robot, workspace, table).
+observe: capture -> depth repair -> the workspace in view, at its heights, its corners in the image (else refused) ->
+heightmaps (calibration: intrinsics, camera-to-robot, workspace, table).
 step: action -> robot command (``motion.plan_command``, safety-checked) -> [operator confirms] -> driver -> reply.
 """
 
@@ -16,7 +16,7 @@ import numpy as np
 from iosg_cli.env import LoadReport, MotionOutcome, StepResult
 from iosg_cli.geometry import project_heightmaps
 from iosg_cli.real.calibration import Calibration
-from iosg_cli.real.check import workspace_in_box
+from iosg_cli.real.check import workspace_in_box, workspace_in_image
 from iosg_cli.real.depth import repair_depth
 from iosg_cli.real.drivers import (Camera, CameraError, Intrinsics, OperatorStop, Robot, RobotCommand, RobotError,
                                    RobotReply, non_finite)
@@ -133,6 +133,7 @@ class RealEnv:
         index = self.recorder.frame(rgb, depth) if self.recorder is not None else None
         depth, repair = prepare_depth(depth, self.calibration, self.region, source)
         workspace_in_box(depth, self.camera_info, self.calibration)       # never act on a workspace out of sight
+        workspace_in_image(self.camera_info, self.calibration)            # nor on one only partly in sight
         heightmaps = project_heightmaps(rgb, depth, self.camera_info, self.workspace)
         obs = Observation(rgb=rgb, depth=depth, camera=self.camera_info, heightmaps=heightmaps,
                           workspace=self.workspace, reference=self.reference_picture, reference_view=self.reference)

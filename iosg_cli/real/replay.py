@@ -62,6 +62,10 @@ class ReplayCamera:
         if bgr is None:
             raise CameraError(f"{rgb_path.name} is unreadable", source=f"camera replay {self.folder}",
                               fix="the record is damaged; record the run again")
+        if depth.dtype.kind not in "fiu":             # NaN, inf and 0 are missing readings, repaired later
+            raise CameraError(f"frames/{depth_path.name} holds {depth.dtype} values, not depths in metres",
+                              source=f"camera replay {self.folder}",
+                              fix="the record is damaged (a frame's depth is a float array); record the run again")
         self.index += 1
         return Frame(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), depth.astype(np.float32))
 

@@ -132,6 +132,7 @@ def load_reference(path: str | Path, mask: str | Path | None = None) -> Referenc
                                 source=str(path), field=name,
                                 fix="give a reference.npz from a run-real record (rgb (H, W, 3), depth and mask "
                                     "(H, W)), or a PNG/JPEG")
+        _check_reference_depth(view.depth, path)
     else:
         img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
         if img is None or img.ndim not in (2, 3):
@@ -154,6 +155,18 @@ def load_reference(path: str | Path, mask: str | Path | None = None) -> Referenc
         raise IosgError("the reference marks no target pixel", source=str(mask or path),
                         fix="give a mask (or alpha channel) that is non-zero on the target")
     return view
+
+
+def _check_reference_depth(depth: np.ndarray, path: Path) -> None:
+    """Refuse a reference depth with NaN or infinite values: a reference marks missing depth with 0 (the recorder
+    writes it so), and the similarity network cannot use a NaN."""
+    bad = ~np.isfinite(depth)
+    if bad.any():
+        row, col = (int(v) for v in np.argwhere(bad)[0])
+        raise IosgError(f"not a reference view: its depth has {int(bad.sum())} NaN or infinite value(s), the first at "
+                        f"row {row}, column {col}", source=str(path), field="depth",
+                        fix="give the reference.npz of a run-real record (missing depth is 0 there, never NaN), or a "
+                            "PNG/JPEG of the target")
 
 
 def reference_picture(view: ReferenceView, size: int = 128) -> np.ndarray:

@@ -174,3 +174,14 @@ def test_eval_roc_refuses_a_missing_or_mismatched_variant(run, tmp_path):
     res = iosg("eval-roc", "--scores", str(tmp_path / "s.npz"), "--variant", "gti", "--out", str(png))
     assert res.returncode == 2 and "--variant picks the coordinator of --model" in res.stderr
     assert not png.exists()
+
+
+def test_eval_roc_refuses_scores_outside_zero_to_one(tmp_path):
+    scores = tmp_path / "s.json"                     # scores of 1 to 2: the Youden tau would be above 1
+    scores.write_text(json.dumps({"scores": [1.0, 1.2, 1.4, 1.6, 1.8, 2.0], "labels": [0, 0, 1, 0, 1, 1]}))
+    png, out = tmp_path / "roc.png", tmp_path / "roc.json"
+    res = iosg("eval-roc", "--scores", str(scores), "--out", str(png), "--json", str(out), "--min-grasps", "2")
+    assert res.returncode == 2 and "Traceback" not in res.stderr, res.stdout + res.stderr
+    assert f"{scores}: scores: entry 2 of 6 is 1.2, not a finite number in [0, 1]" in res.stderr
+    assert "give grasp confidences p_c from 0 to 1" in res.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.json"]          # nothing written

@@ -178,6 +178,34 @@ def test_a_step_after_a_first_reset_that_raised_works():
         env.close()
 
 
+def test_render_after_close_raises_the_closed_env_error():
+    for env in (gymnasium.make(ENV_ID, scenes=[one_block()], similarity=None, render_mode="rgb_array"),
+                TabletopGymEnv(scenes=[one_block()], similarity=None, render_mode="rgb_array")):
+        env.reset(seed=0)
+        assert env.render().shape[2] == 3
+        env.close()
+        with pytest.raises(gymnasium.error.ClosedEnvironmentError, match=r"render\(\) after close\(\)") as err:
+            env.render()
+        assert isinstance(err.value, ClosedError) and "make a new environment" in err.value.fix
+
+
+def test_a_bool_in_an_action_is_refused():
+    env = TabletopGymEnv(scenes=[one_block()], similarity=None)
+    try:
+        env.reset(seed=0)
+        for action, field, text in [((True, 0, 10, 10), "primitive", "primitive = True is a bool"),
+                                    ([1, 0, False, 10], "i", "i = False is a bool"),
+                                    ([1, np.True_, 10, 10], "r", "r = True is a bool"),
+                                    (np.array([True, False, True, True]), "primitive", "primitive = True is a bool")]:
+            with pytest.raises(ActionError) as err:
+                env.step(action)
+            assert err.value.field == field and text in str(err.value) and "whole numbers" in err.value.fix
+        _, _, _, _, info = env.step([1, 0, 10, 10])                # the same action in integers is taken
+        assert info["motions"] == 1
+    finally:
+        env.close()
+
+
 def test_more_bad_arguments_raise_argument_errors():
     for kwargs, text in [({"scenes": b"coordination-01"}, "scenes: scenes must be a name, a path, a Scene or a list "
                                                          "of them, not bytes b'coordination-01'"),

@@ -127,6 +127,55 @@ def test_calibrate_check_and_table_refuse_a_workspace_the_camera_cannot_see(tmp_
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cal.yaml"]          # nothing written
 
 
+def _half_seen_workspace(data):
+    data["workspace"]["x"] = [0.676, 1.124]          # the sim camera sees x up to about 0.77 m on the table
+
+
+HALF_SEEN = ("the workspace corner x_max,y_min (x 1.124, y -0.224 m, on the table at z 0 m) projects to pixel "
+             "(u 387.2, v -232.0), 231.5 px above the top edge of the 480 x 360 image")
+
+
+def _assert_half_seen(res, cal):
+    assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
+    assert f"{cal}: workspace: {HALF_SEEN}" in res.stderr
+    assert "the image's edge meets the table near x 0.773, y -0.224 m" in res.stderr
+    assert "shrink workspace x and y (metres, robot frame) to what the camera sees, or move the camera" in res.stderr
+    assert "metres, not millimetres" in res.stderr
+
+
+def test_run_real_refuses_a_workspace_only_partly_in_view_before_any_motion(tmp_path):
+    cal, record, out = _calibration_file(tmp_path, _half_seen_workspace), tmp_path / "rec", tmp_path / "out.json"
+    with Controller("normal") as controller:
+        res = iosg("run-real", *sim_args(*FAST), "--calibration", str(cal), "--robot", "tcp-json", "--robot-opt",
+                   f"port={controller.port}", "--record", str(record), "--out", str(out))
+        motions = [m for m in controller.messages() if isinstance(m, dict) and m.get("type") in ("push", "grasp")]
+    _assert_half_seen(res, cal)
+    assert motions == [] and not out.exists()
+    status = strict_loads((record / "run.json").read_text())
+    assert status["status"] == "failed" and HALF_SEEN in status["message"] and strict_steps(record) == []
+
+
+def test_calibrate_check_and_table_refuse_a_workspace_only_partly_in_view(tmp_path):
+    cal, out = _calibration_file(tmp_path, _half_seen_workspace), tmp_path / "check.png"
+    for command in (("check", "--out", str(out)), ("table", "--out", str(tmp_path / "fitted.yaml"))):
+        _assert_half_seen(iosg("calibrate", *command, *sim_args(), "--calibration", str(cal)), cal)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cal.yaml"]          # nothing written
+
+
+def test_calibrate_check_refuses_corners_off_the_file_intrinsics_before_opening_the_camera(tmp_path):
+    def change(data):
+        _half_seen_workspace(data)
+        data["camera"]["intrinsics"] = {"width": 480, "height": 360, "fx": 494.5459, "fy": 494.5459, "cx": 239.5,
+                                        "cy": 179.5}
+
+    cal = _calibration_file(tmp_path, change)
+    res = iosg("calibrate", "check", "--camera", "replay", "--camera-opt", f"path={tmp_path / 'no-record'}",
+               "--calibration", str(cal), "--out", str(tmp_path / "check.png"))
+    _assert_half_seen(res, cal)
+    assert "no camera.json" not in res.stderr                   # refused before the camera was opened
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cal.yaml"]
+
+
 def test_run_real_refuses_a_non_finite_reply_and_writes_strict_json(tmp_path):
     record = tmp_path / "rec"
     with Controller("normal", extra={"detail": {"pose": [0.5, float("nan"), 0.1]}}) as controller:
@@ -311,6 +360,42 @@ def test_a_missing_frame_or_a_misshapen_reference_in_a_replay_is_named(dry_recor
     assert f"{reference}: depth: not a reference view: depth has shape (10, 480), expected (360, 480)" in res.stderr
     res = replay(dry_record, "--max-motions", "2", reference=tmp_path)
     assert res.returncode == 2 and f"{tmp_path}: is a folder, not a reference image" in res.stderr
+
+
+def test_a_replayed_reference_with_nan_depth_is_refused_before_any_motion(dry_record, tmp_path):
+    import numpy as np
+
+    reference = tmp_path / "reference.npz"
+    with np.load(dry_record / "reference.npz") as data:
+        depth = data["depth"].copy()
+        depth[data["mask"]] = np.nan                          # the target's depth, as a sensor might miss it
+        depth[0, 0] = np.inf
+        np.savez(reference, rgb=data["rgb"], depth=depth, mask=data["mask"])
+    record = tmp_path / "new"
+    res = replay(dry_record, "--max-motions", "2", "--record", str(record), reference=reference)
+    assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
+    assert f"{reference}: depth: not a reference view: its depth has " in res.stderr
+    assert "NaN or infinite value(s), the first at row 0, column 0" in res.stderr
+    assert "missing depth is 0 there, never NaN" in res.stderr and "similarity" not in res.stderr
+    assert not record.exists()                                # refused before anything was opened or written
+
+
+def test_a_replayed_frame_keeps_nan_as_no_reading_but_refuses_a_depth_that_is_not_numbers(dry_record, tmp_path):
+    import numpy as np
+
+    copy = tmp_path / "rec"
+    shutil.copytree(dry_record, copy)
+    frame = copy / "frames" / "000000_depth.npy"
+    depth = np.load(frame)
+    depth[0, 0], depth[0, 1] = np.nan, np.inf                 # missing readings outside the workspace: repaired
+    np.save(frame, depth)
+    res = replay(copy, "--max-motions", "2")
+    assert res.returncode == 0, res.stderr
+    np.save(frame, np.full(depth.shape, "x"))
+    res = replay(copy, "--max-motions", "2")
+    assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
+    assert f"camera replay {copy}: frames/000000_depth.npy holds <U1 values, not depths in metres" in res.stderr
+    assert "the record is damaged" in res.stderr
 
 
 def test_a_driver_reply_of_the_wrong_types_is_refused():

@@ -103,13 +103,17 @@ def test_poses_must_lie_inside_the_limits(tmp_path):
     assert load_calibration(_write(tmp_path, dump_calibration(cal), "again.yaml")).poses == cal.poses
 
 
-def test_the_readme_example_is_a_valid_calibration(tmp_path):
+def _readme_calibration() -> str:
     from pathlib import Path
 
     text = (Path(__file__).resolve().parents[2] / "README.md").read_text()
     section = text[text.index("### Calibration\n"):]
     start = section.index("```yaml\n") + len("```yaml\n")
-    cal = load_calibration(_write(tmp_path, section[start:section.index("```", start)]))
+    return section[start:section.index("```", start)]
+
+
+def test_the_readme_example_is_a_valid_calibration(tmp_path):
+    cal = load_calibration(_write(tmp_path, _readme_calibration()))
     assert cal.poses.home is not None and cal.poses.drop is not None and cal.workspace.shape == (224, 224)
 
 
@@ -135,3 +139,39 @@ def test_a_list_entry_that_is_not_a_finite_number_is_named(tmp_path, change, fie
         load_calibration(path)
     assert err.value.source == str(path) and err.value.field == field and words in err.value.message
     assert example in err.value.fix and "[0.0, 0.0, 0.0]" not in err.value.fix.replace(example, "")
+
+
+def _visible_x(d_px: float) -> float:
+    """The table x that the sim camera sees ``d_px`` pixels beyond its image's top edge."""
+    from iosg_cli.sim.camera import CameraSpec
+
+    info = CameraSpec().info()
+    return 0.5 + (info.cy + 0.5 + d_px) * 0.75 / info.fy
+
+
+def test_every_workspace_corner_must_project_into_the_image(tmp_path):
+    from dataclasses import replace
+
+    from iosg_cli.real.check import workspace_in_image
+    from iosg_cli.sim.camera import CameraSpec
+    from iosg_cli.types import Workspace
+
+    info, cal = CameraSpec().info(), sim_calibration()
+    assert set(workspace_in_image(info, cal)) == {"x_min,y_min", "x_max,y_min", "x_max,y_max", "x_min,y_max"}
+    readme = yaml.safe_load(_readme_calibration())
+    readme["camera"]["intrinsics"] = {"width": 640, "height": 480, "fx": 615.2, "fy": 615.4, "cx": 322.1, "cy": 241.7}
+    for data in (_valid(), readme):                                      # the other tests' files pass too
+        given = load_calibration(_write(tmp_path, data))
+        workspace_in_image(given.camera_info(given.intrinsics), given)
+    inside = replace(cal, workspace=Workspace(x=(_visible_x(1.5) - 0.448, _visible_x(1.5))))
+    workspace_in_image(info, inside)                                     # within the 2 px margin
+    outside = replace(cal, workspace=Workspace(x=(_visible_x(2.5) - 0.448, _visible_x(2.5))))
+    with pytest.raises(CalibrationError) as err:
+        workspace_in_image(info, outside)
+    assert err.value.source == "<sim>" and err.value.field == "workspace"
+    assert "the workspace corner x_max,y_min" in err.value.message and "2.5 px above the top edge" in err.value.message
+    assert "shrink workspace x and y" in err.value.fix and "metres, not millimetres" in err.value.fix
+    looking_up = np.eye(4)
+    looking_up[:3, 3] = (0.5, 0.0, 0.75)
+    with pytest.raises(CalibrationError, match="x_min,y_min .* lies behind the camera"):
+        workspace_in_image(replace(info, pose=looking_up), replace(cal, camera_to_robot=looking_up))

@@ -122,3 +122,25 @@ def test_load_scores_from_json_and_npz(tmp_path):
     with pytest.raises(IosgError, match="cannot read the scores file") as info:
         load_scores(tmp_path / "cut.npz")
     assert "cut.npz" in str(info.value)
+
+
+@pytest.mark.parametrize("scores, words", [
+    ([0.2, 1.7, 0.4], "entry 2 of 3 is 1.7, not a finite number in [0, 1]"),
+    ([-0.1, 0.5, 0.4], "entry 1 of 3 is -0.1, not a finite number in [0, 1]"),
+    ([0.2, 0.5, float("nan")], "entry 3 of 3 is nan, not a finite number in [0, 1]"),
+    ([0.2, float("inf"), 0.4], "entry 2 of 3 is inf, not a finite number in [0, 1]"),
+    ([0.2, True, 0.4], "entry 2 of 3 is True, not a finite number in [0, 1]"),
+])
+def test_load_scores_refuses_a_score_that_is_not_a_confidence(scores, words, tmp_path):
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps({"scores": scores, "labels": [0, 1, 0]}))
+    with pytest.raises(IosgError) as err:
+        load_scores(path)
+    assert err.value.source == str(path) and err.value.field == "scores" and words in err.value.message
+    assert "from 0 to 1" in err.value.fix
+    np.savez(tmp_path / "s.npz", scores=np.array([0.0, 1.0, 3.5]), labels=np.array([0, 1, 0]))
+    with pytest.raises(IosgError, match=r"entry 3 of 3 is 3\.5, not a finite number in \[0, 1\]"):
+        load_scores(tmp_path / "s.npz")
+    ends = tmp_path / "ends.json"
+    ends.write_text(json.dumps({"scores": [0, 1.0], "labels": [0, 1]}))        # the ends of [0, 1] are scores
+    assert list(load_scores(ends)[0]) == [0.0, 1.0]
