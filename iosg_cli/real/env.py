@@ -16,7 +16,7 @@ import numpy as np
 from iosg_cli.env import LoadReport, MotionOutcome, StepResult
 from iosg_cli.geometry import project_heightmaps
 from iosg_cli.real.calibration import Calibration
-from iosg_cli.real.check import workspace_in_box, workspace_in_image
+from iosg_cli.real.visibility import workspace_in_box, workspace_in_image
 from iosg_cli.real.depth import repair_depth
 from iosg_cli.real.drivers import (Camera, CameraError, Intrinsics, OperatorStop, Robot, RobotCommand, RobotError,
                                    RobotReply, non_finite)

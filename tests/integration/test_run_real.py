@@ -301,7 +301,8 @@ def test_calibrate_check_draws_the_true_workspace_corners(tmp_path):
     import pybullet as pb
 
     from iosg_cli.real.calibration import sim_calibration
-    from iosg_cli.real.check import CORNER_COLOR, workspace_corners
+    from iosg_cli.real.check import CORNER_COLOR
+    from iosg_cli.real.visibility import workspace_corners
     from iosg_cli.sim.camera import CameraSpec
 
     out = tmp_path / "check.png"

@@ -152,7 +152,7 @@ def _visible_x(d_px: float) -> float:
 def test_every_workspace_corner_must_project_into_the_image(tmp_path):
     from dataclasses import replace
 
-    from iosg_cli.real.check import workspace_in_image
+    from iosg_cli.real.visibility import workspace_in_image
     from iosg_cli.sim.camera import CameraSpec
     from iosg_cli.types import Workspace
 
