@@ -78,15 +78,22 @@ def test_a_ray_address_where_nothing_listens_fails_within_seconds(tmp_path):
     assert "ray start --head" in err.value.fix and "leave --ray-address out" in err.value.fix
     with pytest.raises(IosgError, match="'headnode' is not HOST:PORT"):
         ExecutorConfig("ray", 1, "headnode").validate()
+    stderr = _eval_refuses_the_address(address, tmp_path)
+    assert f"--ray-address: no Ray cluster answers at {address}" in stderr and "ray start --head" in stderr
+
+
+def _eval_refuses_the_address(address: str, tmp_path) -> str:
+    """``iosg eval --backend ray --ray-address ADDRESS`` fails within seconds, cleanly, writing nothing; its
+    stderr."""
     out = tmp_path / "r.json"
     started = time.monotonic()
     r = subprocess.run([sys.executable, "-m", "iosg_cli", "eval", "coordination-01", "--policy", "random", "--trials",
                         "1", "--backend", "ray", "--ray-address", address, "--out", str(out)],
                        capture_output=True, text=True, timeout=90)
     assert r.returncode == 2, r.stdout + r.stderr
-    assert f"--ray-address: no Ray cluster answers at {address}" in r.stderr and "ray start --head" in r.stderr
     assert "Traceback" not in r.stderr and not out.exists()
     assert time.monotonic() - started < 30                 # interpreter start and importing Ray included
+    return r.stderr
 
 
 def test_a_ray_address_where_something_else_listens_fails_within_seconds(tmp_path):
@@ -119,15 +126,8 @@ def test_a_ray_address_where_something_else_listens_fails_within_seconds(tmp_pat
                 err.value.message
             assert "'ray start --head' prints it" in err.value.fix and "leave --ray-address out" in err.value.fix
         address = f"127.0.0.1:{silent.getsockname()[1]}"
-        out = tmp_path / "r.json"
-        started = time.monotonic()
-        r = subprocess.run([sys.executable, "-m", "iosg_cli", "eval", "coordination-01", "--policy", "random",
-                            "--trials", "1", "--backend", "ray", "--ray-address", address, "--out", str(out)],
-                           capture_output=True, text=True, timeout=90)
-    assert r.returncode == 2, r.stdout + r.stderr
-    assert f"--ray-address: what listens at {address} is not a Ray cluster" in r.stderr and "fix:" in r.stderr
-    assert "Traceback" not in r.stderr and not out.exists()
-    assert time.monotonic() - started < 30                 # interpreter start and importing Ray included
+        stderr = _eval_refuses_the_address(address, tmp_path)
+    assert f"--ray-address: what listens at {address} is not a Ray cluster" in stderr and "fix:" in stderr
 
 
 def test_a_ray_address_of_a_real_cluster_passes_the_probe(monkeypatch):
