@@ -71,23 +71,24 @@ def watch_settle(scene) -> dict:
             "anomalies": [f"{a.kind} {a.object}: {a.detail}" for a in report.anomalies]}
 
 
-def _case_text(overlap: float, extent: np.ndarray, mesh: str) -> str:
-    """A GTI case of the grid (the prior work's frame: x less 1.0), blocks at their untouched poses."""
-    lines = []
-    for i in range(3):
-        for j in range(3):
-            label = "red" if (i, j) == (1, 1) else "block"
-            x, y = -0.5 + (i - 1) * (extent[0] - overlap), (j - 1) * (extent[1] - overlap)
-            lines.append(f"{label} {mesh} {x:.6f} {y:.6f} {extent[2] / 2:.6f} 0 0 0")
-    return "\n".join(lines) + "\n"
+def _case_text(grid, mesh: str) -> str:
+    """A GTI case of ``grid`` (a ``packed_grid``) in the prior work's frame (x less 1.0), its blocks the file
+    ``mesh`` at their untouched poses."""
+    from iosg_cli.scene.gti_import import X_OFFSET
+
+    return "".join(f"{'red' if o.target else 'block'} {mesh} {o.position[0] - X_OFFSET:.6f} {o.position[1]:.6f} "
+                   f"{o.position[2]:.6f} 0 0 0\n" for o in grid.objects)
 
 
 def scenes_for(form: str, r: int, folder: Path, overlaps=OVERLAPS) -> list:
     """The grids of orientation ``r`` (index into ``axis_rotations()``) at each overlap, in one form."""
+    from dataclasses import replace
+
     from iosg_cli.scene.cases import packed_grid
     from iosg_cli.scene.gti_export import _rotated_obj
     from iosg_cli.scene.gti_import import ImportOptions, import_gti_cases, parse_gti_case
     from iosg_cli.scene.mesh_frames import axis_rotations
+    from iosg_cli.scene.schema import JitterSpec
     from iosg_cli.sim.shapes import watertight_obj
 
     rot = axis_rotations()[r].matrix
@@ -104,17 +105,12 @@ def scenes_for(form: str, r: int, folder: Path, overlaps=OVERLAPS) -> list:
     cases.mkdir(exist_ok=True)
     name = f"block-{r}.obj"
     (meshes / name).write_text(_rotated_obj(text, rot))
-    extent = np.abs(rot) @ np.array(SIZE)
     paths = []
     for o in overlaps:
         path = cases / f"coordination-{1000 * o:.2f}mm.txt"
-        path.write_text(_case_text(o, extent, name))
+        path.write_text(_case_text(packed_grid(SIZE, o, rot), name))
         paths.append(path)
     result = import_gti_cases([parse_gti_case(p) for p in paths], meshes, ImportOptions())
-    from dataclasses import replace
-
-    from iosg_cli.scene.schema import JitterSpec
-
     return [replace(s, jitter=JitterSpec(0.0, 0.0)) for s in result.scenes]
 
 
@@ -145,21 +141,21 @@ def main() -> None:
                     settle_s += time.perf_counter() - t0
                     rows.append({"orientation": rot.name, "overlap_mm": round(1000 * overlap, 2), **row})
             wall = time.perf_counter() - start
-            good = [r for r in rows if r["valid"] and r["kept"] == 9 and r["placed"] <= LIMIT]
+            ok = [r["valid"] and r["kept"] == 9 and r["placed"] <= LIMIT for r in rows]
             worst = max(rows, key=lambda r: r["placed"])
             per_overlap = {}
             for r in rows:
                 key = f"{r['overlap_mm']:.2f}"
                 per_overlap[key] = max(per_overlap.get(key, 0.0), round(1000 * r["placed"], 3))
             report["forms"][form] = {
-                "settles": len(rows), "within_limit": len(good), "valid": sum(r["valid"] for r in rows),
+                "settles": len(rows), "within_limit": sum(ok), "valid": sum(r["valid"] for r in rows),
                 "worst_placed_mm": round(1000 * worst["placed"], 3),
                 "worst_at": {"orientation": worst["orientation"], "overlap_mm": worst["overlap_mm"]},
                 "worst_dynamics_mm": round(1000 * max(r["dynamics"] for r in rows), 3),
                 "worst_peak_speed_m_s": round(max(r["peak_speed"] for r in rows), 4),
                 "median_placed_mm": round(1000 * float(np.median([r["placed"] for r in rows])), 3),
                 "worst_placed_mm_by_overlap": per_overlap,
-                "failures": [r for r in rows if r not in good],
+                "failures": [r for r, fine in zip(rows, ok) if not fine],
                 "settle_s_mean": round(settle_s / len(rows), 3), "wall_s": round(wall, 1)}
             f = report["forms"][form]
             print(f"{form}: {f['within_limit']} / {f['settles']} within {1000 * LIMIT:.0f} mm, worst "

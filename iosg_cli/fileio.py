@@ -88,14 +88,7 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
 
 
 def _json_default(value: Any):
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.floating):
-        return float(value)
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, Path):
-        return str(value)
+    """What ``finite_json`` left that JSON cannot express (numpy values and paths are made plain there)."""
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
@@ -138,11 +131,7 @@ def json_text(payload: Any, unknown_as_text: bool = False, compact: bool = False
     NaN or Infinity. A value JSON cannot express raises TypeError (ValueError for a circular reference), or with
     ``unknown_as_text`` is written as the text ``<type: repr>``.
     """
-    plain = _json_default_as_text if unknown_as_text else _json_default
-
-    def default(value):
-        return finite_json(plain(value))
-
+    default = _json_default_as_text if unknown_as_text else _json_default
     if compact:
         return json.dumps(finite_json(payload), separators=(",", ":"), default=default, allow_nan=False) + "\n"
     return json.dumps(finite_json(payload), indent=2, default=default, allow_nan=False) + "\n"

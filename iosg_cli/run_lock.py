@@ -23,6 +23,11 @@ from pathlib import Path
 from iosg_cli.errors import IosgError
 from iosg_cli.fileio import missing_folders, remove_empty_folders
 
+try:
+    import fcntl
+except ImportError:               # Windows: msvcrt.locking
+    fcntl = None
+
 LOCK_FILE = "iosg.lock"
 _BUSY = {errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK}
 _held: set[Path] = set()          # the folders this process holds
@@ -31,6 +36,19 @@ _held: set[Path] = set()          # the folders this process holds
 def contents(folder: Path) -> list[Path]:
     """What ``folder`` holds, its lock file left out."""
     return [e for e in Path(folder).iterdir() if e.name != LOCK_FILE]
+
+
+def refuse_foreign_folder(folder: Path, own: bool, option: str, is_file: str, foreign: str, fix: str,
+                          list_held: bool = True) -> None:
+    """Refuse an output folder path that is a file (``is_file``), and a folder that holds something but is not
+    ``own`` (made by the command): ``foreign``, naming (``list_held``) the first few things it holds."""
+    if folder.exists() and not folder.is_dir():
+        raise IosgError(is_file, source=str(folder), fix=f"give a folder path for {option}")
+    held = contents(folder) if folder.is_dir() else []
+    if held and not own:
+        if list_held:
+            foreign += f" (it holds {', '.join(sorted(e.name for e in held)[:5])})"
+        raise IosgError(foreign, source=str(folder), fix=fix)
 
 
 def _command_line() -> str:
@@ -90,9 +108,7 @@ def _windows_lock(fd: int, mode) -> None:
 
 def _lock(fd: int, path: Path) -> bool:
     """Take the OS lock on ``fd`` without waiting; False when another open file holds it."""
-    try:
-        import fcntl
-    except ImportError:
+    if fcntl is None:
         try:
             _windows_lock(fd, "LK_NBLCK")
         except OSError:
@@ -151,9 +167,7 @@ def folder_lock(folder: str | Path, command: str, option: str = "--run"):
 def _release(folder: Path, fd: int, made: list[Path]) -> None:
     """Clear the holder's details and let go; a folder left holding only the lock file loses it again."""
     os.ftruncate(fd, 0)
-    try:
-        import fcntl  # noqa: F401  (flock goes with the file's closing)
-    except ImportError:
+    if fcntl is None:                 # flock goes with the file's closing
         _windows_lock(fd, "LK_UNLCK")
     if not contents(folder):
         try:

@@ -17,9 +17,9 @@ app = typer.Typer(help="Check a calibration (workspace drawn on the camera image
 
 def _frame(camera: str, camera_opt: list[str], calibration: Optional[Path]):
     from iosg_cli.real.check import capture_for_check
-    from iosg_cli.real.visibility import workspace_in_image
     from iosg_cli.real.drivers import DriverContext, parse_options
     from iosg_cli.real.setup import open_camera, resolve_calibration
+    from iosg_cli.real.visibility import workspace_in_image
 
     opts = parse_options(camera_opt, "--camera-opt")
     cal = resolve_calibration(calibration, camera, opts)

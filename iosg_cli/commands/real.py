@@ -155,9 +155,9 @@ def _open_drivers(camera: str, cam_opts: dict, robot: str, rob_opts: dict, conte
         rob = opened["robot"] = open_robot(robot, rob_opts, context)
         if view is None:
             view = cam.reference_view()
-        recorder = RunRecorder(record, settings) if record is not None else None
-        if recorder is not None:
-            opened["recorder"] = recorder
+        recorder = None
+        if record is not None:
+            recorder = opened["recorder"] = RunRecorder(record, settings)
     except BaseException:
         close_drivers(cam, rob)
         raise

@@ -167,7 +167,7 @@ def import_gti(cases: List[Path] = typer.Argument(..., help="GTI / VPG test case
     write_scene_files(result.texts, outputs)     # all scenes passed the loader's checks in memory
     for path in outputs:
         loaded = load_scene(path)
-        how = " (from the file name)" if result.tasks_from_names else ""
+        how = " (from the file name)" if task is None else ""
         console.print(f"wrote {path} ({len(loaded.objects)} objects, target {loaded.target().name}, "
                       f"task {loaded.task}{how})")
         if settle:
@@ -187,10 +187,12 @@ def frames_table(frames) -> Table:
 
 def ambiguity_note(frames, n_cases: int) -> str | None:
     """What decides the frames of the recovered meshes that other rotations fit as well, or None."""
+    from iosg_cli.scene.gti_import import some_of
+
     loose = sorted(c.label for c in frames.choices.values() if c.how == "recovered" and c.alternatives)
     if not loose:
         return None
-    which = escape(", ".join(loose[:5]) + (f" and {len(loose) - 5} more" if len(loose) > 5 else ""))
+    which = escape(some_of(loose, 5))
     cases = "this case" if n_cases == 1 else f"these {n_cases} cases"
     return (f"ambiguous: other rotations of {which} fit {cases} as well (the 'also fits' column). "
             "Importing all the cases that use these meshes in one call (their folder) decides more frames "

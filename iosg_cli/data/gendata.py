@@ -217,18 +217,14 @@ def _setting_text(name: str, value) -> str:
 
 def check_dataset_folder(out_dir: Path, cfg: GenDataConfig) -> None:
     """Refuse an output folder gen-data did not make, and a dataset made with other rendering settings."""
-    from iosg_cli.run_lock import contents
+    from iosg_cli.run_lock import refuse_foreign_folder
 
-    if out_dir.exists() and not out_dir.is_dir():
-        raise IosgError("the dataset folder is a file", source=str(out_dir), fix="give a folder path for --out")
-    if not out_dir.is_dir() or not contents(out_dir):
-        return
     recipe = dataset_recipe(out_dir)
-    if recipe is None:
-        held = ", ".join(sorted(e.name for e in contents(out_dir))[:5])
-        raise IosgError(f"the folder exists and was not made by 'iosg gen-data' (it holds {held})",
-                        source=str(out_dir), fix="give a new or empty folder for --out (nothing in this one is "
-                                                 "changed)")
+    refuse_foreign_folder(out_dir, recipe is not None, "--out", "the dataset folder is a file",
+                          "the folder exists and was not made by 'iosg gen-data'",
+                          "give a new or empty folder for --out (nothing in this one is changed)")
+    if recipe is None:                              # a new or empty folder
+        return
     source = out_dir / (MARKER if (out_dir / MARKER).is_file() else "index.json")
     for name, new in asdict(cfg).items():
         old = recipe.get(name, new)

@@ -16,6 +16,12 @@ def default_model(kind: str) -> str:
     return f"zoo:{kind}-default"
 
 
+def run_checkpoint(folder: Path) -> Path:
+    """The latest checkpoint of a training run folder (the one its checkpoints/last names), else ``folder``."""
+    pointer = folder / "checkpoints" / "last"
+    return folder / "checkpoints" / pointer.read_text().strip() if pointer.is_file() else folder
+
+
 def read_config(config_file: Path):
     """The parsed config.json; unreadable, non-UTF-8 or invalid JSON is one IosgError naming the file."""
     try:
@@ -56,9 +62,7 @@ def load_checkpoint(path, kind: str, cls):
             raise IosgError("pickle checkpoints are refused (loading them can run arbitrary code)", source=str(folder),
                             fix="convert the weights to model.safetensors beside a config.json")
         folder = folder.parent
-    pointer = folder / "checkpoints" / "last"
-    if pointer.is_file():          # a training run folder: its latest checkpoint
-        folder = folder / "checkpoints" / pointer.read_text().strip()
+    folder = run_checkpoint(folder)
     config_file, weights = folder / "config.json", folder / "model.safetensors"
     if not config_file.is_file():
         pickles = [p.name for p in folder.glob("*") if p.suffix in PICKLE_SUFFIXES] if folder.is_dir() else []

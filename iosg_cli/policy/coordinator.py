@@ -116,17 +116,10 @@ def resolve_bundle(model: str | Path | None) -> Path:
     """A folder holding dqn/ (and coordinator/, gti-coordinator/): a run, a checkpoint folder, or zoo:NAME;
     each part's type and variant checked against its folder."""
     from iosg_cli.errors import IosgError
+    from iosg_cli.models.checkpoint import run_checkpoint
+    from iosg_cli.zoo.resolve import resolve_model
 
-    spec = str(model) if model else DEFAULT_BUNDLE
-    if spec.startswith("zoo:"):
-        from iosg_cli.zoo.resolve import resolve_model
-
-        folder = Path(resolve_model(spec))
-    else:
-        folder = Path(spec)
-    pointer = folder / "checkpoints" / "last"
-    if pointer.is_file():
-        folder = folder / "checkpoints" / pointer.read_text().strip()
+    folder = run_checkpoint(Path(resolve_model(str(model) if model else DEFAULT_BUNDLE)))
     if not (folder / "dqn").is_dir():
         raise IosgError("no dqn/ checkpoint found", source=str(folder),
                         fix="give a train-dqn run folder, one of its checkpoints/<iteration>/ folders, or a zoo name "

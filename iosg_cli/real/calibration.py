@@ -50,8 +50,7 @@ class _Section(YamlSection):
                              field=field)
         for k, v in enumerate(value):
             if not _finite_number(v):
-                number = isinstance(v, (int, float)) and not isinstance(v, bool)
-                raise self.error(f"entry {k + 1} of {n} is {quote(v)}, not a {'finite ' if number else ''}number",
+                raise self.error(f"entry {k + 1} of {n} is {quote(v)}, {_not_a_finite_number(v)}",
                                  f"write {n} numbers, e.g. {example}, with no .nan or .inf", field=field)
         return tuple(float(v) for v in value)
 
@@ -285,8 +284,7 @@ def _matrix_numbers(sec: _Section, rows: list) -> None:
         for c, value in enumerate(row):
             if _finite_number(value):
                 continue
-            number = isinstance(value, (int, float)) and not isinstance(value, bool)
-            raise sec.error(f"row {r + 1}, column {c + 1} is {quote(value)}, not a {'finite ' if number else ''}number",
+            raise sec.error(f"row {r + 1}, column {c + 1} is {quote(value)}, {_not_a_finite_number(value)}",
                             "write the 4x4 camera-to-robot matrix in numbers, metres for the translation (no .nan "
                             "or .inf)", field=sec.sub("matrix"))
 
@@ -299,6 +297,12 @@ def _finite_number(value) -> bool:
         return math.isfinite(float(value))
     except OverflowError:
         return False
+
+
+def _not_a_finite_number(value) -> str:
+    """What a value that is not a finite number is, in words."""
+    number = isinstance(value, (int, float)) and not isinstance(value, bool)
+    return f"not a {'finite ' if number else ''}number"
 
 
 def quaternion_matrix(q) -> np.ndarray:

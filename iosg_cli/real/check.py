@@ -10,8 +10,7 @@ import numpy as np
 from iosg_cli.geometry import project_heightmaps, world_to_image
 from iosg_cli.real.calibration import Calibration
 from iosg_cli.real.drivers import CameraError, Intrinsics
-from iosg_cli.real.visibility import (workspace_corners, workspace_in_box, workspace_in_image, workspace_in_view,
-                                     workspace_points)
+from iosg_cli.real.visibility import workspace_corners, workspace_in_image, workspace_in_view
 from iosg_cli.types import CameraInfo
 
 CORNER_COLOR = (255, 0, 255)
@@ -52,6 +51,12 @@ def fit_table(depth: np.ndarray, camera: CameraInfo, cal: Calibration, threshold
     (``workspace_in_view``, ``workspace_in_image``)."""
     pts = workspace_in_view(depth, camera, cal)
     workspace_in_image(camera, cal)
+    return _fit_plane(pts, cal, threshold, iterations, seed)
+
+
+def _fit_plane(pts: np.ndarray, cal: Calibration, threshold: float = 0.003, iterations: int = 300,
+               seed: int = 0) -> TableFit:
+    """``fit_table`` on the workspace's points (robot frame, (n, 3)), already checked."""
     ws = cal.workspace
     rng = np.random.default_rng(seed)
     sample = pts[rng.choice(len(pts), size=min(len(pts), 20000), replace=False)]
@@ -126,11 +131,11 @@ def calibration_check(rgb: np.ndarray, depth: np.ndarray, intrinsics: Intrinsics
     from iosg_cli.evaluation.record import depth_colormap, _fit, _label
 
     camera = cal.camera_info(intrinsics)
-    workspace_in_view(depth, camera, cal)
+    pts = workspace_in_view(depth, camera, cal)
     workspace_in_image(camera, cal)
     drawn, corners = _draw_workspace(rgb, camera, cal)
     try:
-        table = fit_table(depth, camera, cal)
+        table = _fit_plane(pts, cal)
     except CameraError:
         table = None
     hms = project_heightmaps(rgb, depth, camera, cal.workspace)
@@ -164,5 +169,4 @@ def capture_for_check(camera, cal: Calibration):
     return intrinsics, rgb, depth, repair
 
 
-__all__ = ["calibration_check", "fit_table", "workspace_points", "workspace_in_view", "workspace_in_box",
-           "workspace_in_image", "TableFit", "CheckResult", "workspace_corners", "capture_for_check"]
+__all__ = ["calibration_check", "fit_table", "TableFit", "CheckResult", "workspace_corners", "capture_for_check"]

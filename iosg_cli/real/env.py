@@ -16,11 +16,11 @@ import numpy as np
 from iosg_cli.env import LoadReport, MotionOutcome, StepResult
 from iosg_cli.geometry import project_heightmaps
 from iosg_cli.real.calibration import Calibration
-from iosg_cli.real.visibility import workspace_in_box, workspace_in_image
 from iosg_cli.real.depth import repair_depth
 from iosg_cli.real.drivers import (Camera, CameraError, Intrinsics, OperatorStop, Robot, RobotCommand, RobotError,
                                    RobotReply, non_finite)
 from iosg_cli.real.motion import plan_command, plan_place
+from iosg_cli.real.visibility import workspace_in_box, workspace_in_image
 from iosg_cli.types import Action, Observation, Primitive, ReferenceView
 
 
@@ -116,6 +116,7 @@ class RealEnv:
         self.intrinsics = resolve_intrinsics(calibration, camera)
         self.camera_info = calibration.camera_info(self.intrinsics)
         self.region = workspace_region(self.intrinsics, calibration)
+        self.corners: dict | None = None  # the workspace's corners in the image: fixed by the calibration, checked once
         self.motions = 0
         self.frame_log, self.motion_log = FrameLog(), MotionLog()
         self._last: Observation | None = None
@@ -133,7 +134,8 @@ class RealEnv:
         index = self.recorder.frame(rgb, depth) if self.recorder is not None else None
         depth, repair = prepare_depth(depth, self.calibration, self.region, source)
         workspace_in_box(depth, self.camera_info, self.calibration)       # never act on a workspace out of sight
-        workspace_in_image(self.camera_info, self.calibration)            # nor on one only partly in sight
+        if self.corners is None:                                          # nor on one only partly in sight
+            self.corners = workspace_in_image(self.camera_info, self.calibration)
         heightmaps = project_heightmaps(rgb, depth, self.camera_info, self.workspace)
         obs = Observation(rgb=rgb, depth=depth, camera=self.camera_info, heightmaps=heightmaps,
                           workspace=self.workspace, reference=self.reference_picture, reference_view=self.reference)

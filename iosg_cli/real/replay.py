@@ -40,13 +40,13 @@ class ReplayCamera:
 
     def capture(self) -> Frame:
         rgb_path, depth_path = frame_paths(self.folder, self.index)
-        if rgb_path.is_file() != depth_path.is_file() or (not rgb_path.is_file() and
-                                                          frame_paths(self.folder, self.index + 1)[0].is_file()):
-            missing = depth_path if rgb_path.is_file() else rgb_path
+        has_rgb, has_depth = rgb_path.is_file(), depth_path.is_file()
+        if has_rgb != has_depth or (not has_rgb and frame_paths(self.folder, self.index + 1)[0].is_file()):
+            missing = depth_path if has_rgb else rgb_path
             raise CameraError(f"frame {self.index} is missing from the record: no {missing.parent.name}/{missing.name}",
                               source=f"camera replay {self.folder}",
                               fix="the record is damaged: replay an undamaged copy, or record the run again")
-        if not rgb_path.is_file() or not depth_path.is_file():
+        if not has_rgb:                                # and so no depth either: the record ends here
             raise CameraError(f"the record has no frame {self.index} (it holds {self.index} frames)",
                               source=f"camera replay {self.folder}",
                               fix="the replayed run asked for more frames than the recorded one took: "

@@ -126,7 +126,7 @@ def load_reference(path: str | Path, mask: str | Path | None = None) -> Referenc
         size = view.rgb.shape[:2]
         for name, array, shape in (("rgb", view.rgb, (*size, 3)), ("depth", view.depth, size),
                                    ("mask", view.mask, size)):
-            if view.rgb.ndim != 3 or array.shape != shape:
+            if array.shape != shape:                  # an rgb not (H, W, 3) fails here first
                 expected = "(H, W, 3)" if view.rgb.ndim != 3 else str(shape)
                 raise IosgError(f"not a reference view: {name} has shape {array.shape}, expected {expected}",
                                 source=str(path), field=name,

@@ -193,9 +193,9 @@ def task_from_name(path: str | Path) -> str | None:
     return found.pop() if len(found) == 1 else None
 
 
-def _some(paths: list[Path], shown: int = 3) -> str:
-    names = ", ".join(p.name for p in paths[:shown])
-    return names + (f" and {len(paths) - shown} more" if len(paths) > shown else "")
+def some_of(names: list[str], shown: int = 3) -> str:
+    """The first ``shown`` of ``names``, comma-separated, and how many more there are."""
+    return ", ".join(names[:shown]) + (f" and {len(names) - shown} more" if len(names) > shown else "")
 
 
 def case_tasks(cases: list[GtiCase], task: str | None) -> list[str]:
@@ -207,18 +207,16 @@ def case_tasks(cases: list[GtiCase], task: str | None) -> list[str]:
         raise SceneError(f"unknown task {quote(task)}", source="--task", fix=f"use one of: {', '.join(TASKS)}")
     named = [task_from_name(case.path) for case in cases]
     if task is None:
-        silent = [case.path for case, t in zip(cases, named) if t is None]
+        silent = [case.path.name for case, t in zip(cases, named) if t is None]
         if silent:
-            raise SceneError(f"needed: the file name{'s' if len(silent) > 1 else ''} of {_some(silent)} "
+            raise SceneError(f"needed: the file name{'s' if len(silent) > 1 else ''} of {some_of(silent)} "
                              f"{'do' if len(silent) > 1 else 'does'} not say the task", source="--task",
                              fix=f"pass --task ({', '.join(TASKS)}), the task the cases are judged by, or name the "
                                  "case files coordination-*.txt / exploration-*.txt")
-        return [t for t in named if t is not None]
-    clash = [(case.path, t) for case, t in zip(cases, named) if t is not None and t != task]
+        return named
+    clash = [f"{case.path.name} says {t}" for case, t in zip(cases, named) if t is not None and t != task]
     if clash:
-        said = ", ".join(f"{path.name} says {t}" for path, t in clash[:3])
-        more = f" and {len(clash) - 3} more" if len(clash) > 3 else ""
-        raise SceneError(f"{task} contradicts the case file name{'s' if len(clash) > 1 else ''}: {said}{more}",
+        raise SceneError(f"{task} contradicts the case file name{'s' if len(clash) > 1 else ''}: {some_of(clash)}",
                          source="--task",
                          fix="leave --task out to take each case's task from its name, or import the cases of "
                              "each task in a call of their own")
@@ -241,7 +239,6 @@ class GtiImport:
     frames: FrameResult
     mesh_files: list[Path]
     texts: list[str] = field(default_factory=list)    # each scene's YAML, checked by the scene loader
-    tasks_from_names: bool = False                    # each scene's task was taken from its case's file name
 
 
 def mesh_files(cases: list[GtiCase], mesh_dir: str | Path) -> list[Path]:
@@ -259,14 +256,15 @@ def mesh_files(cases: list[GtiCase], mesh_dir: str | Path) -> list[Path]:
                 raise SceneError(f"mesh {quote(o.mesh)} not found in {mesh_dir}", source=str(case.path),
                                  field=f"line {o.line}",
                                  fix="pass --mesh-dir with the folder that holds the case's mesh files")
+            if path in found:
+                continue
             real = path.resolve()
             if not real.is_relative_to(root):
                 raise SceneError(f"mesh {quote(o.mesh)} is a link to {quote(str(real), 400)}, outside --mesh-dir "
                                  f"{mesh_dir}", source=str(case.path), field=f"line {o.line}",
                                  fix="copy the mesh file into --mesh-dir, or pass the folder that holds it as "
                                      "--mesh-dir")
-            if path not in found:
-                found.append(path)
+            found.append(path)
     return found
 
 
@@ -435,7 +433,7 @@ def import_gti_cases(cases: list[GtiCase], mesh_dir: str | Path, options: Import
     scenes = [_scene(case, target, case_keys, frames, mesh_dir, scale, task, out_dir)
               for case, target, case_keys, out_dir, task in zip(cases, targets, keys, out_dirs, tasks)]
     texts = [scene_text(scene, case, out_dir) for scene, case, out_dir in zip(scenes, cases, out_dirs)]
-    return GtiImport(scenes, frames, files, texts, tasks_from_names=options.task is None)
+    return GtiImport(scenes, frames, files, texts)
 
 
 def _scene(case: GtiCase, target: GtiObject, keys: list[str], frames: FrameResult, mesh_dir: Path, scale: float,

@@ -539,7 +539,7 @@ class DQNTrainer:
         """Continue from a checkpoint folder exactly (models, optimisers, replay, RNGs, schedule)."""
         from iosg_cli.models.checkpoint import load_checkpoint
         from iosg_cli.models.dqn import DQNModel
-        from iosg_cli.train.checkpoints import damaged, read_tensors, restore_optimizer
+        from iosg_cli.train.checkpoints import damaged, restore_optimizer
         from iosg_cli.train.coordinator_data import CoordinatorRecorder, load_samples
         from iosg_cli.train.replay import PrioritizedReplay
 
@@ -550,7 +550,7 @@ class DQNTrainer:
                                                          f"({str(exc).splitlines()[0]})") from None
         _load_safetensors(self.target, folder / "target_dqn.safetensors")
         state = restore_optimizer(folder, self.optimizer)
-        torch_rng = read_tensors(folder / "optimizer.safetensors")["rng.torch"]
+        torch_rng = torch.get_rng_state()         # restore_optimizer set it from optimizer.safetensors
         for variant in _state_list(state, "coordinators", folder):
             self._restore_coordinator(folder, variant)
         self.replay = PrioritizedReplay.load(folder / "replay.npz")
@@ -683,12 +683,13 @@ def _run_settings(run: Path, config: DQNTrainConfig | None, seed: int | None, co
     A folder that exists, is not empty and was not made by ``iosg train-dqn`` is refused;
     so is a resumed run given a different config or seed.
     """
-    from iosg_cli.run_lock import contents
+    from iosg_cli.run_lock import refuse_foreign_folder
     from iosg_cli.train.dqn_config import check_config, config_from_dict, load_config
 
     marker = run / RUN_MARKER
-    if run.exists() and not run.is_dir():
-        raise IosgError("the run folder is a file", source=str(run), fix="give a folder path for --run")
+    refuse_foreign_folder(run, marker.is_file(), "--run", "the run folder is a file",
+                          "the run folder exists and was not made by 'iosg train-dqn'",
+                          "give a new or empty folder for --run (nothing in it is changed)", list_held=False)
     if marker.is_file():
         try:
             recorded = json.loads(marker.read_text())
@@ -704,9 +705,6 @@ def _run_settings(run: Path, config: DQNTrainConfig | None, seed: int | None, co
             raise IosgError(f"this run was started with --seed {saved_seed}", source=str(marker), field="seed",
                             fix=f"resume with --seed {saved_seed}, or train into a new --run folder")
         return saved, saved_seed, False
-    if run.is_dir() and contents(run):
-        raise IosgError("the run folder exists and was not made by 'iosg train-dqn'", source=str(run),
-                        fix="give a new or empty folder for --run (nothing in it is changed)")
     config = config or load_config()
     check_config(config)                     # everything it names exists, before the folder is claimed
     return config, 0 if seed is None else seed, True

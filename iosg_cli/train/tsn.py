@@ -181,8 +181,7 @@ def n_way_accuracy(model: TSN, objects: list[ObjectCrops], ways: int, episodes: 
 RUN_FILE = "run.json"
 OPTIONS = {"input_mode": "--input", "loss": "--loss", "arch": "--arch", "width": "--width", "lr": "--lr",
            "objects_per_episode": "--objects-per-episode", "colour_drop": "--colour-drop",
-           "colour_neighbours": "--colour-neighbours", "leave_out": "--leave-out", "seed": "--seed",
-           "checkpoint_every": "--checkpoint-every"}
+           "colour_neighbours": "--colour-neighbours", "leave_out": "--leave-out", "seed": "--seed"}
 FREE = ("steps", "threads", "checkpoint_every", "val_every")   # a resumed run may change these: same weights
 
 
@@ -205,14 +204,11 @@ def _run_record(run_dir: Path) -> dict | None:
 
 def check_run_folder(run_dir: Path) -> None:
     """Refuse a run folder that is a file, or exists, is not empty and was not made by ``iosg train-tsn``."""
-    from iosg_cli.run_lock import contents
+    from iosg_cli.run_lock import refuse_foreign_folder
 
-    if run_dir.exists() and not run_dir.is_dir():
-        raise IosgError("the run folder is a file", source=str(run_dir), fix="give a folder path for --run")
-    if run_dir.is_dir() and contents(run_dir) and _run_record(run_dir) is None:
-        held = ", ".join(sorted(e.name for e in contents(run_dir))[:5])
-        raise IosgError(f"the run folder exists and was not made by 'iosg train-tsn' (it holds {held})",
-                        source=str(run_dir), fix="give a new or empty run folder (nothing in this one is changed)")
+    refuse_foreign_folder(run_dir, _run_record(run_dir) is not None, "--run", "the run folder is a file",
+                          "the run folder exists and was not made by 'iosg train-tsn'",
+                          "give a new or empty run folder (nothing in this one is changed)")
 
 
 def _saved_train_config(last: Path) -> dict:

@@ -1,24 +1,23 @@
 """iosg eval refuses a grasp threshold outside [0, 1] and a bundle whose parts are not what the policy needs."""
 
 import json
+import os
 import shutil
-import subprocess
 import sys
 
 import pytest
 
-from iosg_cli.errors import IosgError
-from iosg_cli.evaluation.runner import EvalConfig, run_evaluation
-from iosg_cli.policy.coordinator import check_tau, load_bundle, resolve_bundle
-from iosg_cli.scene.shipped import shipped_root
-from iosg_cli.zoo.resolve import resolve_model
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from support.cli import iosg  # noqa: E402
+
+from iosg_cli.errors import IosgError  # noqa: E402
+from iosg_cli.evaluation.runner import EvalConfig, run_evaluation  # noqa: E402
+from iosg_cli.policy.coordinator import check_tau, load_bundle, resolve_bundle  # noqa: E402
+from iosg_cli.scene.shipped import shipped_root  # noqa: E402
+from iosg_cli.zoo.resolve import resolve_model  # noqa: E402
 
 ZOO_BUNDLE = resolve_model("zoo:coordination-default")
 SCENE = shipped_root() / "coordination" / "coordination-01.yaml"
-
-
-def iosg(*args):
-    return subprocess.run([sys.executable, "-m", "iosg_cli", *args], capture_output=True, text=True)
 
 
 def bundle_copy(tmp_path, swap: dict | None = None):

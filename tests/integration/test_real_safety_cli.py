@@ -16,21 +16,11 @@ import pytest
 import yaml
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from support.cli import iosg, strict_loads  # noqa: E402
 from support.tcp_controller import Controller  # noqa: E402
 
 SCENE = "coordination-02"
 FAST = ("--policy", "random", "--similarity", "color-hist")      # no model to load: the first motion comes soon
-
-
-def iosg(*args):
-    return subprocess.run([sys.executable, "-m", "iosg_cli", *args], capture_output=True, text=True)
-
-
-def strict_loads(text: str):
-    def refuse(name):
-        raise AssertionError(f"non-finite number {name} in the JSON text")
-
-    return json.loads(text, parse_constant=refuse)
 
 
 def strict_steps(record):

@@ -14,6 +14,7 @@ import pytest
 import yaml
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from support.cli import strict_loads  # noqa: E402
 from support.tcp_controller import Controller  # noqa: E402
 
 from iosg_cli.errors import IosgError  # noqa: E402
@@ -21,14 +22,6 @@ from iosg_cli.fileio import atomic_write_json, json_text  # noqa: E402
 from iosg_cli.real.calibration import CalibrationError, load_calibration  # noqa: E402
 from iosg_cli.real.drivers import DriverContext, RobotCommand, RobotError  # noqa: E402
 from iosg_cli.real.tcp_json import TcpJsonRobot  # noqa: E402
-
-
-def strict_loads(text: str):
-    """json.loads that fails on NaN, Infinity and -Infinity (as strict JSON parsers do)."""
-    def refuse(name):
-        raise AssertionError(f"non-finite number {name} in the JSON text")
-
-    return json.loads(text, parse_constant=refuse)
 
 
 def _grasp(index: int = 0) -> RobotCommand:

@@ -125,32 +125,29 @@ def coordinator_folder(path: str | Path, variant: str | None = None) -> Path:
     ``variant`` part (default "iosg": coordinator/) of a bundle: a train-dqn run folder, one of its
     checkpoints/<iteration>/, a train-classifiers output or a zoo bundle such as zoo:coordination-default."""
     from iosg_cli.errors import IosgError
-    from iosg_cli.models.bundle import BUNDLE_FOLDERS, PART_KINDS, check_bundle_parts
+    from iosg_cli.models.bundle import BUNDLE_FOLDERS, check_bundle_parts
+    from iosg_cli.models.checkpoint import run_checkpoint
     from iosg_cli.zoo.resolve import resolve_model
 
-    folder = Path(resolve_model(path))
-    pointer = folder / "checkpoints" / "last"
-    if pointer.is_file():                    # a training run folder: its latest checkpoint
-        folder = folder / "checkpoints" / pointer.read_text().strip()
+    folder = run_checkpoint(Path(resolve_model(path)))
     if folder.is_file() or (folder / "config.json").is_file():
         return folder
-    part = folder / BUNDLE_FOLDERS.get(variant or "iosg", "coordinator")
-    if not (part / "config.json").is_file():
-        parts = [p.name for p in folder.iterdir() if p.is_dir() and p.name in PART_KINDS] if folder.is_dir() else []
-        if any(name in BUNDLE_FOLDERS.values() for name in parts):
-            other = next(v for v in BUNDLE_FOLDERS if v != (variant or "iosg"))
-            raise IosgError(f"no {part.name}/config.json in the bundle", source=str(folder),
-                            fix=f"train the {variant or 'iosg'} coordinator (iosg train-classifiers writes "
-                                f"OUT/{part.name}/), or use the bundle's {other!r} one")
-        if parts:                            # dqn/ alone: a checkpoint from before the coordinators learn
-            raise IosgError(f"the bundle holds {', '.join(f'{p}/' for p in parts)} but no coordinator yet "
-                            f"(no {part.name}/)", source=str(folder),
-                            fix="give a later checkpoint of the run (train-dqn trains the coordinators from stage 2 "
-                                "on), or train them with 'iosg train-classifiers --kind coordinator --data RUN --out "
-                                "OUT' and give OUT")
-        return folder                        # load_checkpoint says what is missing
-    check_bundle_parts(folder)
-    return part
+    wanted = variant or "iosg"
+    part = folder / BUNDLE_FOLDERS.get(wanted, "coordinator")
+    if (part / "config.json").is_file():
+        check_bundle_parts(folder)
+        return part
+    if any((folder / name).is_dir() for name in BUNDLE_FOLDERS.values()):
+        other = next(v for v in BUNDLE_FOLDERS if v != wanted)
+        raise IosgError(f"no {part.name}/config.json in the bundle", source=str(folder),
+                        fix=f"train the {wanted} coordinator (iosg train-classifiers writes OUT/{part.name}/), or "
+                            f"use the bundle's {other!r} one")
+    if (folder / "dqn").is_dir():            # dqn/ alone: a checkpoint from before the coordinators learn
+        raise IosgError(f"the bundle holds dqn/ but no coordinator yet (no {part.name}/)", source=str(folder),
+                        fix="give a later checkpoint of the run (train-dqn trains the coordinators from stage 2 "
+                            "on), or train them with 'iosg train-classifiers --kind coordinator --data RUN --out "
+                            "OUT' and give OUT")
+    return folder                            # load_checkpoint says what is missing
 
 
 def load_coordinator(path: str | Path, variant: str | None = None) -> CoordinatorModel:
