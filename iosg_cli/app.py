@@ -15,6 +15,7 @@ from iosg_cli.commands.classifiers import eval_roc_command, train_classifiers_co
 from iosg_cli.commands.data import gen_data_command
 from iosg_cli.commands.dqn import train_dqn_command
 from iosg_cli.commands.eval import eval_command
+from iosg_cli.commands.eval_qmaps import eval_qmaps_command
 from iosg_cli.commands.real import run_real_command
 from iosg_cli.commands.similarity import eval_similarity_command
 from iosg_cli.commands.tsn import eval_tsn_command, train_tsn_command, tsn_ablation_command
@@ -39,6 +40,7 @@ app.command("eval-similarity")(eval_similarity_command)
 app.command("train-dqn")(train_dqn_command)
 app.command("train-classifiers")(train_classifiers_command)
 app.command("eval-roc")(eval_roc_command)
+app.command("eval-qmaps")(eval_qmaps_command)
 app.command("run-real")(run_real_command)
 
 

@@ -34,6 +34,11 @@ def train_dqn_command(
     backend: str = typer.Option("local", "--backend", help="Where the actors run: local processes or ray."),
     ray_address: str = typer.Option(None, "--ray-address", help="Ray cluster to join ('auto', HOST:PORT); default: "
                                                                 "start a local Ray instance."),
+    compact: Path = typer.Option(None, "--compact", help="Write a compact copy of the run into this new folder "
+                                                         "instead of training: the last checkpoint without its replay "
+                                                         "and label store, the log and the recorded grasps (small "
+                                                         "enough to commit; train-dqn --run on it resumes, with empty "
+                                                         "buffers)."),
 ):
     """Train the DQN and the coordinators in the simulator (prioritised replay, target network, resumable)."""
     from dataclasses import replace
@@ -46,6 +51,14 @@ def train_dqn_command(
 
     from iosg_cli.parallel.executor import ExecutorConfig
 
+    if compact is not None:
+        from iosg_cli.run_lock import folder_lock
+        from iosg_cli.train.compact import compact_run
+
+        with folder_lock(run, "train-dqn"):
+            out = compact_run(run, compact)
+        console.print(escape(f"compact copy of {run} in {out}"), highlight=False, soft_wrap=True)
+        return
     executor = ExecutorConfig(backend, max(actors, 1), ray_address).validate()
     if actors == 0 and (backend != "local" or ray_address):
         raise IosgError("--backend and --ray-address choose where actors run", source="--backend",

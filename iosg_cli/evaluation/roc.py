@@ -95,62 +95,57 @@ def rates_at(scores: np.ndarray, labels: np.ndarray, tau: float) -> dict:
 
 def roc_figure(scores, labels, path: str | Path, tau: float | None = None, title: str = "",
                source: str | None = None) -> Path:
-    """One PNG: the ROC curve (AUC, Youden point marked) beside the score / label scatter (tau as a line).
+    """One PNG (1040 x 520 pixels): the ROC curve (AUC, Youden point marked) beside the score / label scatter
+    (tau as a line).
 
-    ``tau`` (e.g. a model's stored threshold) is drawn as a second line when given.
+    ``tau`` (e.g. a model's stored threshold) is drawn as a second line, and its point on the curve, when given.
     """
-    import cv2
+    from iosg_cli.charts import new_figure, write_figure
 
     s, y = _checked(scores, labels, source)
     fpr, tpr, _ = roc_curve(s, y, source)
     area = auc(fpr, tpr)
     tau_j, j = youden_threshold(s, y, source)
-    panel, pad = 420, 50
-    img = np.full((panel + 2 * pad, 2 * (panel + 2 * pad), 3), 255, np.uint8)
-    font, black, blue, red, green, grey = cv2.FONT_HERSHEY_SIMPLEX, (0, 0, 0), (200, 60, 40), (40, 40, 220), \
-        (40, 150, 40), (150, 150, 150)
+    blue, red, orange, green, grey = "#2060c8", "#d62728", "#ff7f0e", "#2ca02c", "0.6"
+    fig = new_figure((1040, 520))
+    roc, scatter = fig.subplots(1, 2)
 
-    def text(msg, org, scale=0.45, color=black):
-        cv2.putText(img, msg, org, font, scale, color, 1, cv2.LINE_AA)
-
-    def roc_xy(x, v):
-        return int(round(pad + x * panel)), int(round(pad + (1 - v) * panel))
-
-    cv2.rectangle(img, roc_xy(0, 1), roc_xy(1, 0), black, 1)
-    cv2.line(img, roc_xy(0, 0), roc_xy(1, 1), grey, 1, cv2.LINE_AA)
-    cv2.polylines(img, [np.array([roc_xy(a, b) for a, b in zip(fpr, tpr)], np.int32)], False, blue, 2, cv2.LINE_AA)
+    roc.plot([0, 1], [0, 1], color=grey, linestyle="--", linewidth=1, label="chance (AUC 0.5)")
+    roc.plot(fpr, tpr, color=blue, linewidth=2, label=f"ROC, AUC {area:.3f}")
     k = 1 + int(np.argmax((tpr - fpr)[1:]))            # the point youden_threshold picks
-    cv2.circle(img, roc_xy(fpr[k], tpr[k]), 6, red, 2, cv2.LINE_AA)
-    text(f"ROC  AUC {area:.3f}  ({y.size} grasps, {int(y.sum())} successes)", (pad, 30))
-    text(f"Youden tau {tau_j:.3f}, J {j:.3f}", roc_xy(min(fpr[k] + 0.04, 0.55), max(tpr[k] - 0.06, 0.05)),
-         color=red)
-    text("false positive rate", (pad + panel // 2 - 70, pad + panel + 35))
-    text("0", (pad - 15, pad + panel + 15)), text("1", (pad + panel - 5, pad + panel + 15))
-    text("1", (pad - 15, pad + 5)), text("tpr", (8, pad + panel // 2))
+    roc.plot([fpr[k]], [tpr[k]], "o", markersize=9, markerfacecolor="none", markeredgecolor=red, markeredgewidth=2,
+             label=f"Youden tau {tau_j:.3f} (J {j:.3f})")
+    if tau is not None:
+        at = rates_at(s, y, tau)
+        roc.plot([at["fpr"]], [at["tpr"]], "s", markersize=8, markerfacecolor="none", markeredgecolor=orange,
+                 markeredgewidth=2, label=f"model tau {tau:.3f}")
+    roc.set_xlim(-0.01, 1.01)
+    roc.set_ylim(-0.01, 1.01)
+    roc.set_aspect("equal")
+    roc.set_xlabel("false positive rate (failed grasps attempted)")
+    roc.set_ylabel("true positive rate (successful grasps attempted)")
+    roc.set_title(f"ROC: {y.size} grasps, {int(y.sum())} successes", fontsize=10)
+    roc.grid(alpha=0.3)
+    roc.legend(loc="lower right", fontsize=8)
 
-    ox = panel + 2 * pad
     lo, hi = min(0.0, float(s.min())), max(1.0, float(s.max()))
-
-    def sc_xy(score, row):
-        return int(round(ox + pad + (score - lo) / (hi - lo) * panel)), int(round(pad + row * panel))
-
-    cv2.rectangle(img, sc_xy(lo, 0), sc_xy(hi, 1), black, 1)
-    jitter = np.random.default_rng(0).uniform(-0.12, 0.12, y.size)
-    for score, label, dy in zip(s, y, jitter):
-        cv2.circle(img, sc_xy(score, (0.25 if label else 0.75) + dy), 2, green if label else red, -1)
-    for value, color, name in ((tau_j, red, "Youden tau"), (tau, blue, "model tau")):
-        if value is not None and lo <= value <= hi:
-            cv2.line(img, sc_xy(value, 0), sc_xy(value, 1), color, 1, cv2.LINE_AA)
-            text(f"{name} {value:.3f}", (sc_xy(value, 0)[0] + 4, pad + 15 + (18 if name == "model tau" else 0)),
-                 color=color)
-    text(f"score / label{(' - ' + title) if title else ''}", (ox + pad, 30))
-    text("grasped", (ox + 2, pad + panel // 4), 0.4, green)
-    text("failed", (ox + 6, pad + 3 * panel // 4), 0.4, red)
-    text(f"{lo:g}", (ox + pad - 5, pad + panel + 15)), text(f"{hi:g}", (ox + pad + panel - 5, pad + panel + 15))
-    text("grasp confidence p_c (grasp iff p_c >= tau)", (ox + pad + panel // 2 - 150, pad + panel + 35))
-    from iosg_cli.fileio import write_png
-
-    return write_png(path, cv2.cvtColor(img, cv2.COLOR_BGR2RGB))
+    row = np.where(y == 1, 1.0, 0.0) + np.random.default_rng(0).uniform(-0.25, 0.25, y.size)
+    scatter.scatter(s[y == 1], row[y == 1], s=10, color=green, alpha=0.8, linewidths=0,
+                    label=f"grasped ({int(y.sum())})")
+    scatter.scatter(s[y == 0], row[y == 0], s=10, color=red, alpha=0.8, linewidths=0,
+                    label=f"failed ({int(y.size - y.sum())})")
+    scatter.axvline(tau_j, color=red, linewidth=1.2, label=f"Youden tau {tau_j:.3f}")
+    if tau is not None:
+        scatter.axvline(tau, color=orange, linewidth=1.2, linestyle="--", label=f"model tau {tau:.3f}")
+    scatter.set_xlim(lo - 0.01 * (hi - lo), hi + 0.01 * (hi - lo))
+    scatter.set_ylim(-0.5, 1.5)
+    scatter.set_yticks([0, 1], ["failed", "grasped"])
+    scatter.set_xlabel("grasp confidence p_c (grasp iff p_c >= tau)")
+    scatter.set_title(f"score by outcome{(' - ' + title) if title else ''}", fontsize=10)
+    scatter.grid(alpha=0.3, axis="x")
+    scatter.legend(loc="center", bbox_to_anchor=(0.5, 0.5), fontsize=8, framealpha=0.9)
+    fig.set_layout_engine("constrained")
+    return write_figure(fig, path)
 
 
 def require_grasps(n: int, minimum: int, source: str | None = None) -> None:

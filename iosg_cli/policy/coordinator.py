@@ -70,7 +70,7 @@ def decide(dqn, obs: Observation, c_g: int, coordinator=None, mask_threshold: fl
     With a ``memory``, the argmax of each head skips the motions that just failed on this scene (a
     grasp falls back to any occupied pixel, then to any pixel, only when nothing else is left).
     """
-    from iosg_cli.models.coordinator.features import features_from_maps, grasp_crop
+    from iosg_cli.models.coordinator.features import best_q_index, features_from_maps, grasp_crop
     from iosg_cli.models.dqn import build_state
 
     hms = obs.heightmaps
@@ -85,10 +85,21 @@ def decide(dqn, obs: Observation, c_g: int, coordinator=None, mask_threshold: fl
         if narrowed is not None and narrowed.any():
             grasp_ok = narrowed
         push_ok = memory.allowed(Primitive.PUSH, q_push.shape)
-    grasp, push = best_index(q_grasp, grasp_ok), best_index(q_push, push_ok)
+    grasp, push = best_q_index(q_grasp, grasp_ok), best_q_index(q_push, push_ok)     # = best_index, faster
     features, mask = features_from_maps(float(q_grasp[grasp]), float(q_push[push]), s, depth, c_g, mask_threshold)
     crop = grasp_crop(depth, grasp[1], grasp[2], grasp[0] * 2.0 * np.pi / K)
-    p_c = float(coordinator.confidence(features, crop)) if coordinator is not None else None
+    p_c = None
+    if coordinator is not None:
+        import torch
+
+        # f_a on one intra-op thread: its ops are tiny, and threads meeting after each one wait longer than it runs
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+        try:
+            with torch.inference_mode():
+                p_c = float(coordinator.confidence(features, crop))
+        finally:
+            torch.set_num_threads(threads)
     return Decision(q_push, q_grasp, push, grasp, features, crop, mask, p_c, depth)
 
 

@@ -16,7 +16,7 @@ from iosg_cli.errors import IosgError, SceneError
 from iosg_cli.scene.colors import parse_color
 from iosg_cli.scene.quote import quote
 from iosg_cli.scene.safe_yaml import load_yaml_file
-from iosg_cli.scene.schema import TASKS, GeneratorSpec, JitterSpec, ObjectSpec, ReferenceSpec, Scene
+from iosg_cli.scene.schema import GENERATOR_LAYOUTS, TASKS, GeneratorSpec, JitterSpec, ObjectSpec, ReferenceSpec, Scene
 from iosg_cli.sim.camera import CameraSpec
 from iosg_cli.sim.shapes import SHAPES
 from iosg_cli.sim.textures import TEXTURE_KINDS, TextureSpec
@@ -264,6 +264,7 @@ def _generator(raw: Any, source: str) -> GeneratorSpec:
         gen.region = region
     gen.drop_height = float(sec.number("drop_height", gen.drop_height, lo=0.0, hi=0.4))
     gen.size_jitter = float(sec.number("size_jitter", gen.size_jitter, lo=0.0, hi=0.5))
+    gen.layout = sec.choice("layout", GENERATOR_LAYOUTS, gen.layout)
     return gen
 
 

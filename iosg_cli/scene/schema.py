@@ -45,6 +45,9 @@ class ObjectSpec:
         return "shape" if self.shape else ("mesh" if self.mesh else "urdf")
 
 
+GENERATOR_LAYOUTS = ("drop", "coordination", "confusing", "exploration")
+
+
 @dataclass
 class GeneratorSpec:
     """Random clutter like the prior work's training: m obstacles and n potential targets dropped."""
@@ -58,6 +61,9 @@ class GeneratorSpec:
     drop_height: float = 0.15
     object_sets: tuple[str, ...] = ()            # extra URDF folders/files mixed in (e.g. pybullet_data random_urdfs)
     size_jitter: float = 0.15                    # relative random change of block sizes
+    layout: str = "drop"                         # drop: the objects above dropped; coordination, confusing or
+                                                 # exploration: a case as 'iosg scenes generate' lays out
+                                                 # (target packed among blocks in contact), new each episode
 
 
 @dataclass

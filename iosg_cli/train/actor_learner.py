@@ -58,67 +58,68 @@ def actor_exponent(actor: int, actors: int, alpha: float) -> float:
 
 def weights_snapshot(trainer) -> bytes:
     """The models an actor needs to act as the learner would now."""
-    state = {"dqn": trainer.model.state_dict(), "target": trainer.target.state_dict()}
-    coord = trainer.coordinators.get("iosg")
-    if coord is not None and trainer.normalised:
+    state = {"dqn": trainer.learner.model.state_dict(), "target": trainer.learner.target.state_dict()}
+    coord = trainer.coord.acting
+    if coord is not None:
         state["coordinator"] = coord.state_dict()
     buf = io.BytesIO()
     torch.save(state, buf)
     return buf.getvalue()
 
 
-def _load_weights(trainer, data: bytes) -> None:
+def _actor_models(config, data: bytes):
+    """CollectorModels with the weights the learner sent."""
+    from iosg_cli.models.coordinator import CoordinatorModel
+    from iosg_cli.models.dqn import DQNModel
+    from iosg_cli.train.collector import CollectorModels
+
     state = torch.load(io.BytesIO(data), weights_only=True)
-    trainer.model.load_state_dict(state["dqn"])
-    trainer.target.load_state_dict(state["target"])
+    dqn, target = DQNModel(**config.dqn), DQNModel(**config.dqn)
+    dqn.load_state_dict(state["dqn"])
+    target.load_state_dict(state["target"])
+    dqn.eval()
+    target.eval()
+    coordinator = None
     if "coordinator" in state:
-        trainer._ensure_coordinators()
-        trainer.coordinators["iosg"].load_state_dict(state["coordinator"])
-        trainer.normalised = True
+        coordinator = CoordinatorModel(variant="iosg", tau=config.coordinator.tau)
+        coordinator.load_state_dict(state["coordinator"])
+        coordinator.config.feature_mean = [float(v) for v in coordinator.feature_mean]
+        coordinator.config.feature_std = [float(v) for v in coordinator.feature_std]
+        coordinator.eval()
+    return CollectorModels(dqn, target, coordinator)
 
 
 def play_episode(job: ActorJob, view) -> Episode:
     """One actor's training episode with the weights it was sent (runs wherever the executor puts it)."""
     from iosg_cli.perception.pipeline import make_perceiver
-    from iosg_cli.rollout import rollout
-    from iosg_cli.scene.loader import load_scene
     from iosg_cli.sim.env import TabletopEnv
-    from iosg_cli.tasks import make_task
-    from iosg_cli.train.dqn import DQNTrainer, TrainingPolicy
+    from iosg_cli.train.collector import Collector, run_episode
     from iosg_cli.train.dqn_config import config_from_dict
+    from iosg_cli.train.schedule import Schedule
 
     started = time.perf_counter()
     torch.set_num_threads(1)
     config = config_from_dict(job.config, "the learner's training config")
     config = replace(config, similarity_model=view.path(config.similarity_model))
-    trainer = DQNTrainer(Path("."), config, job.run_seed)
-    trainer.stage_index, trainer.stage_start, trainer.iteration = job.stage_index, job.stage_start, job.iteration
-    trainer.episode = job.episode
-    trainer.epsilon_exponent = actor_exponent(job.actor, job.actors, job.alpha)
-    trainer.rng = np.random.default_rng(np.random.SeedSequence([job.run_seed, 0xAC7, job.episode]))
-    stage = trainer.stage
-    if stage.train_coordinator or stage.kind == "coordinator":
-        trainer._ensure_coordinators()
-    _load_weights(trainer, job.weights)
-    scene = load_scene(view.path(job.scene_file))
-    scene.max_motions = config.episode_motions
+    schedule = Schedule(config.stages, job.stage_index, job.stage_start, job.iteration,
+                        actor_exponent(job.actor, job.actors, job.alpha))
+    rng = np.random.default_rng(np.random.SeedSequence([job.run_seed, 0xAC7, job.episode]))
+    collector = Collector(config, schedule, _actor_models(config, job.weights), rng)
     perceive = make_perceiver(config.similarity, config.segmenter, config.similarity_model)
     steps = []
     clock = [time.perf_counter()]
 
     def collect(tr) -> None:
-        data = trainer.collect_step(tr, initial_priorities=True)
+        data = collector.collect(tr, initial_priorities=True)
         data.seconds = time.perf_counter() - clock[0]
-        data.epsilon = trainer.epsilon()
+        data.epsilon = schedule.epsilon()
         steps.append(data)
         clock[0] = time.perf_counter()
 
     with TabletopEnv() as env:
-        trainer._push_length = env.config.primitives.push_length
-        trainer._policy = TrainingPolicy(trainer)
-        seed = int(trainer.rng.integers(2 ** 31))
-        rollout(env, scene, trainer._policy, make_task(scene), seed=seed, perceive=perceive, truth=env,
-                num_rotations=trainer.model.config.num_rotations, scene_name=scene.name, on_step=collect)
+        collector.bind(env)
+        run_episode(env, collector, {}, Path(view.path(job.scene_file)), config.episode_motions,
+                    int(rng.integers(2 ** 31)), perceive, collect)
     if job.replay is not None:              # straight to the replay actor; the learner commits them in order
         import ray
 
@@ -131,11 +132,11 @@ def play_episode(job: ActorJob, view) -> Episode:
 def _files(trainer) -> list[Path]:
     """What remote actors read: every stage's training scene and the files it names, the similarity model."""
     from iosg_cli.evaluation.inputs import scene_inputs
-    from iosg_cli.train.dqn_config import training_scene_file
+    from iosg_cli.train.dqn_config import stage_scenes, training_scene_file
 
     files: list[Path] = []
     for stage in trainer.config.stages:
-        files += scene_inputs(training_scene_file(stage.scene))
+        files += [f for name in stage_scenes(stage) for f in scene_inputs(training_scene_file(name))]
     model = trainer.config.similarity_model                  # already absolute (driver_path)
     return files + ([Path(model)] if model and Path(model).exists() else [])
 
@@ -152,31 +153,30 @@ def run_with_actors(trainer, executor, actors: int, alpha: float = 1.0, max_iter
     if executor.backend == "ray":                # the replay as an actor of its own, on the cluster
         from iosg_cli.train.replay_actor import RemoteReplay
 
-        remote = trainer.replay = RemoteReplay(trainer.replay)
+        remote = trainer.learner.replay = RemoteReplay(trainer.learner.replay)
     try:
         _rounds(trainer, executor, actors, alpha, max_iterations, files, remote)
         if remote is not None:                   # back into this process, as it is now (the last checkpoint)
-            trainer.replay = remote.local()
+            trainer.learner.replay = remote.local()
     finally:
         if remote is not None:
             remote.close()
 
 
 def _rounds(trainer, executor, actors: int, alpha: float, max_iterations: int | None, files, remote) -> None:
-    from iosg_cli.train.dqn_config import training_scene_file
+    from iosg_cli.train.dqn_config import episode_scene
 
     stop_at = None if max_iterations is None else trainer.iteration + max_iterations
     empty = 0
     while not trainer.done and (stop_at is None or trainer.iteration < stop_at):
         stage = trainer.stage
-        if stage.train_coordinator or stage.kind == "coordinator":
-            trainer._ensure_coordinators()
+        trainer.prepare_stage()
         weights = weights_snapshot(trainer)
-        scene_file = str(training_scene_file(stage.scene).resolve())
         if remote is not None:
             remote.drop_staged()                 # what a cut-short round staged and the learner never took
         jobs = [ActorJob(trainer.config.to_dict(), trainer.seed, trainer.stage_index, trainer.stage_start,
-                         trainer.iteration, trainer.episode + a, a, actors, alpha, scene_file, weights,
+                         trainer.iteration, trainer.episode + a, a, actors, alpha,
+                         str(episode_scene(stage, trainer.episode + a).resolve()), weights,
                          None if remote is None else remote.handle)
                 for a in range(actors)]
         episodes = executor.map(play_episode, jobs, files)
@@ -184,12 +184,11 @@ def _rounds(trainer, executor, actors: int, alpha: float, max_iterations: int | 
         for episode in episodes:
             if trainer.done:
                 break
-            if trainer.stage.train_coordinator or trainer.stage.kind == "coordinator":
-                trainer._ensure_coordinators()
+            trainer.prepare_stage()
             for data in episode.steps:
                 trainer.learn_step(data)
-            empty = trainer.end_episode(bool(episode.steps), empty, scene_file)
+            empty = trainer.end_episode(bool(episode.steps), empty, str(episode_scene(trainer.stage, trainer.episode)))
         trainer.learner_seconds += time.perf_counter() - learn_started
-        trainer._log_handle.flush()
+        trainer.log_handle.flush()
         if trainer.checkpoint_due:
             trainer.save_checkpoint()

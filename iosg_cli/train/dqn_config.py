@@ -23,7 +23,8 @@ class StageConfig:
     kind: str = "greedy"            # greedy: max(Q_g) vs max(Q_p) (VPG); grasp-only; coordinator: p_c >= tau;
                                     # oracle: the heuristic oracle acts (a warm start from its demonstrations)
     iterations: int = 500
-    scene: str = "stage1-3-obstacles"   # training scene: shipped name (scenes/training/) or a YAML file
+    scene: str | list = "stage1-3-obstacles"   # training scene: shipped name (scenes/training/) or a YAML file;
+                                    # a list: episode e plays scene e mod len(list) (a mix of layouts)
     epsilon_start: float = 0.5      # chance of a random primitive, decayed linearly over the stage
     epsilon_end: float = 0.1
     random_location: float = 0.2    # chance (times epsilon/epsilon_start) of a random pixel on an object
@@ -31,6 +32,36 @@ class StageConfig:
     train_coordinator: bool = False  # update f_a and the GTI classifier during this stage
     learn_dqn: bool = True
     updates: int = 1                # TD updates (batches from the replay) per iteration
+    labels: bool = True             # dense labels: tries simulated and undone at each state (LabelConfig)
+    oracle_tries: int = 0           # DAgger: the heuristic oracle's grasp candidates tried on the learner's states
+                                    # too (privileged labels: a warm-started run's, never a from-scratch one's)
+
+
+@dataclass
+class LabelConfig:
+    """Dense labels (``tasks.tries``): at each training state, motions tried in the simulator and undone.
+
+    Each try is a labelled sample of its head (its learning target is its reward: a try has no future
+    value), fitted with a Huber loss beside the TD loss, in batches that balance the outcomes, each
+    sample turned by a random multiple of 360/K degrees and shifted by up to ``shift_px``.
+    """
+
+    best_grasps: int = 3            # the model's best distinct grasps (hard negatives once it is wrong)
+    target_grasps: int = 2          # random grasps where S sees the target
+    object_grasps: int = 1          # random grasps on other objects
+    pushes: int = 1                 # the model's best distinct pushes (each settles and renders: dearer)
+    min_distance_px: int = 6        # distinct tries lie at least this far apart
+    batch_size: int = 8             # labelled tries per update
+    weight: float = 1.0             # of the label loss beside the TD loss
+    balance: bool = True            # each outcome group (grasp held / failed, push rewarded / not) equally likely
+    rotations: bool = True          # augment by rotating heightmaps and r together
+    shift_px: int = 4               # augment by shifting up to this many pixels
+    state_capacity: int = 2500      # labelled states kept (about 0.3 MB each)
+    item_capacity: int = 40000
+    margin: float = 0.2             # DQfD large-margin loss on the oracle's executed motions (oracle stages)
+    margin_weight: float = 1.0
+    margin_radius_px: int = 4       # pixels around the demonstrated one that count as the same motion
+    demo_batch: int = 1             # demonstrations per update (each a forward over all K rotations)
 
 
 @dataclass
@@ -41,6 +72,19 @@ class CoordinatorTrainConfig:
     steps_per_update: int = 4
     min_samples: int = 32           # no update before this many recorded grasps
     tau: float = 0.5                # threshold used while acting in stage 3 (ROC picks the final one)
+
+
+@dataclass
+class ValidationConfig:
+    """``iosg eval-qmaps`` at checkpoints, on validation scenes of the run's own (never evaluation scenes):
+    training-scene names or YAML files, with seeds apart from the run's."""
+
+    scenes: list = field(default_factory=lambda: ["coordination-packed", "stage1-8-obstacles"])
+    trials: int = 6                 # states per scene
+    tries: int = 4                  # the model's best distinct grasps tried per state
+    oracle_tries: int = 4           # the oracle's candidates tried too (which states some grasp can solve)
+    seed: int = 104729
+    every: int = 1                  # at every N-th checkpoint (0: never)
 
 
 @dataclass
@@ -63,6 +107,11 @@ class DQNTrainConfig:
     segmenter: str = "depth"
     similarity_model: str | None = None
     coordinator: CoordinatorTrainConfig = field(default_factory=CoordinatorTrainConfig)
+    change_pixels: int = 300        # VPG's change test: a motion that changed the depth heightmap by > 1 cm in
+                                    # fewer pixels (and held nothing) gets no future value: y = r
+    labels: LabelConfig = field(default_factory=LabelConfig)
+    validation: ValidationConfig = field(default_factory=ValidationConfig)
+    tensorboard: bool | None = None  # TensorBoard events in RUN/tensorboard (None: when tensorboard is installed)
 
     @property
     def total_iterations(self) -> int:
@@ -113,6 +162,12 @@ def config_from_dict(raw: dict, source: str = "training config") -> DQNTrainConf
     raw = dict(raw)
     stages_raw = raw.pop("stages", None)
     coord_raw = raw.pop("coordinator", {}) or {}
+    labels_raw = raw.pop("labels", {}) or {}
+    validation_raw = raw.pop("validation", {}) or {}
+    tensorboard = raw.pop("tensorboard", None)
+    if tensorboard is not None and not isinstance(tensorboard, bool):
+        raise IosgError(f"tensorboard must be true or false, not {tensorboard!r}", source=source, field="tensorboard",
+                        fix="write true, false, or leave it out (on when tensorboard is installed)")
     values = _typed(DQNTrainConfig, raw, source, "")
     if not isinstance(stages_raw, list) or not stages_raw:
         raise IosgError("no stages given", source=source, field="stages", fix="list at least one stage")
@@ -123,6 +178,11 @@ def config_from_dict(raw: dict, source: str = "training config") -> DQNTrainConf
             raise IosgError("each stage must be a mapping with a name", source=source, field=f"stages[{k}]",
                             fix="write '- name: ...' and the stage's keys")
         stage = StageConfig(**_typed(StageConfig, st, source, where))
+        if not (isinstance(stage.scene, str) or (isinstance(stage.scene, list) and stage.scene
+                                                 and all(isinstance(v, str) for v in stage.scene))):
+            raise IosgError("scene must be a scene name, a YAML file, or a list of them", source=source,
+                            field=where + "scene", fix="e.g. 'scene: stage1-8-obstacles' or "
+                                                      "'scene: [stage1-8-obstacles, coordination-packed]'")
         if stage.kind not in STAGE_KINDS:
             raise IosgError(f"unknown stage kind {stage.kind!r}", source=source, field=where + "kind",
                             fix=f"use one of: {', '.join(STAGE_KINDS)}")
@@ -137,7 +197,17 @@ def config_from_dict(raw: dict, source: str = "training config") -> DQNTrainConf
     if not isinstance(coord_raw, dict):
         raise IosgError("coordinator must be a mapping", source=source, field="coordinator", fix="see dqn_default.yaml")
     coordinator = CoordinatorTrainConfig(**_typed(CoordinatorTrainConfig, coord_raw, source, "coordinator."))
-    cfg = DQNTrainConfig(stages=stages, coordinator=coordinator, **values)
+    if not isinstance(labels_raw, dict):
+        raise IosgError("labels must be a mapping", source=source, field="labels", fix="see dqn_default.yaml")
+    labels = LabelConfig(**_typed(LabelConfig, labels_raw, source, "labels."))
+    if not isinstance(validation_raw, dict):
+        raise IosgError("validation must be a mapping", source=source, field="validation", fix="see dqn_default.yaml")
+    validation = ValidationConfig(**_typed(ValidationConfig, validation_raw, source, "validation."))
+    if not isinstance(validation.scenes, list) or not all(isinstance(v, str) for v in validation.scenes):
+        raise IosgError("validation.scenes must be a list of scene names or YAML files", source=source,
+                        field="validation.scenes", fix="e.g. 'scenes: [coordination-packed]'")
+    cfg = DQNTrainConfig(stages=stages, coordinator=coordinator, labels=labels, validation=validation,
+                         tensorboard=tensorboard, **values)
     for name in ("batch_size", "target_sync", "replay_capacity", "episode_motions", "checkpoint_every",
                  "keep_checkpoints"):
         if getattr(cfg, name) < 1:
@@ -166,6 +236,29 @@ def _check_ranges(cfg: DQNTrainConfig, source: str) -> None:
             bad(f"coordinator.{name}", f"must be at least {low}", f"give {low} or more")
     if not 0.0 <= c.tau <= 1.0:
         bad("coordinator.tau", f"must lie in [0, 1], not {c.tau}", "use 0.5")
+    if cfg.change_pixels < 0:
+        bad("change_pixels", f"must not be negative, not {cfg.change_pixels}", "use 300 (VPG)")
+    lab = cfg.labels
+    for name in ("best_grasps", "target_grasps", "object_grasps", "pushes", "min_distance_px", "shift_px",
+                 "margin_radius_px"):
+        if getattr(lab, name) < 0:
+            bad(f"labels.{name}", "must not be negative", "give 0 or more")
+    for name in ("batch_size", "state_capacity", "item_capacity", "demo_batch"):
+        if getattr(lab, name) < 1:
+            bad(f"labels.{name}", "must be at least 1", "give a positive count")
+    for name in ("weight", "margin", "margin_weight"):
+        if not getattr(lab, name) >= 0:
+            bad(f"labels.{name}", "must not be negative", "give 0 or more")
+    v = cfg.validation
+    for name in ("trials", "tries"):
+        if getattr(v, name) < 1:
+            bad(f"validation.{name}", "must be at least 1", "give a positive count")
+    for name in ("oracle_tries", "every"):
+        if getattr(v, name) < 0:
+            bad(f"validation.{name}", "must not be negative", "give 0 or more")
+    for k, stage in enumerate(cfg.stages):
+        if stage.oracle_tries < 0:
+            bad(f"stages[{k}].oracle_tries", "must not be negative", "give 0 or more")
 
 
 def check_config(cfg: DQNTrainConfig, source: str = "training config", base: Path | None = None) -> None:
@@ -190,7 +283,21 @@ def check_config(cfg: DQNTrainConfig, source: str = "training config", base: Pat
             raise IosgError(exc.message, source=source, field=field_name,
                             fix=exc.fix or f"use one of: {', '.join(registry.names())}") from None
     for k, stage in enumerate(cfg.stages):
-        training_scene_file(stage.scene, base, source, f"stages[{k}].scene")
+        for name in stage_scenes(stage):
+            training_scene_file(name, base, source, f"stages[{k}].scene")
+    for k, name in enumerate(cfg.validation.scenes):
+        training_scene_file(name, base, source, f"validation.scenes[{k}]")
+
+
+def stage_scenes(stage: StageConfig) -> list[str]:
+    """The stage's training scenes (one, or the list it mixes)."""
+    return [stage.scene] if isinstance(stage.scene, str) else list(stage.scene)
+
+
+def episode_scene(stage: StageConfig, episode: int) -> Path:
+    """The training scene episode ``episode`` plays: the stage's scenes in turn."""
+    names = stage_scenes(stage)
+    return training_scene_file(names[episode % len(names)])
 
 
 def training_scene_file(name: str, base: Path | None = None, source: str = "training config",
@@ -227,22 +334,40 @@ def load_config(path: str | Path | None = None) -> DQNTrainConfig:
                         fix="fix the YAML syntax") from None
     cfg = config_from_dict(raw, str(file))
     check_config(cfg, str(file), file.parent)
-    for k, stage in enumerate(cfg.stages):          # scene files relative to the config file, recorded absolute
-        if Path(stage.scene).suffix in (".yaml", ".yml"):
-            cfg.stages[k].scene = str(training_scene_file(stage.scene, file.parent.resolve(), str(file)).resolve())
+    def absolute(name: str) -> str:                 # scene files relative to the config file, recorded absolute
+        if Path(name).suffix in (".yaml", ".yml"):
+            return str(training_scene_file(name, file.parent.resolve(), str(file)).resolve())
+        return name
+
+    for stage in cfg.stages:
+        stage.scene = absolute(stage.scene) if isinstance(stage.scene, str) else [absolute(n) for n in stage.scene]
+    for k, name in enumerate(cfg.validation.scenes):
+        if Path(name).suffix in (".yaml", ".yml"):
+            cfg.validation.scenes[k] = str(training_scene_file(name, file.parent.resolve(), str(file)).resolve())
     return cfg
 
 
-def with_oracle_warm_start(cfg: DQNTrainConfig, iterations: int, updates: int = 4) -> DQNTrainConfig:
+def with_oracle_warm_start(cfg: DQNTrainConfig, iterations: int, updates: int = 2,
+                           dagger_tries: int = 4) -> DQNTrainConfig:
     """The config with a first stage of the heuristic oracle's demonstrations (``--warm-start oracle``).
 
-    The oracle's motions are slow (it simulates its candidates first), so the stage makes ``updates`` TD
-    updates per motion; the grasps it simulated are recorded as labelled grasps too.
+    DQfD (Hester et al. 2018): the oracle acts; its executed motions are demonstrations for the
+    large-margin loss beside the TD and label losses, and the grasps it simulated are labelled tries.
+    The stage makes ``updates`` updates per motion (the oracle's motions are slow: it simulates its
+    candidates first); it plays every training scene of the run in turn. Then DAgger: in every later stage the learner acts and ``dagger_tries`` of the
+    oracle's grasp candidates are tried on its states too (unless the stage sets ``oracle_tries``).
     """
     from dataclasses import replace
 
-    first = cfg.stages[0]
-    demo = StageConfig(name="warm-start-oracle", kind="oracle", iterations=int(iterations), scene=first.scene,
+    scenes = list(dict.fromkeys(name for stage in cfg.stages for name in stage_scenes(stage)))
+    demo = StageConfig(name="warm-start-oracle", kind="oracle", iterations=int(iterations),
+                       scene=scenes[0] if len(scenes) == 1 else scenes,
                        epsilon_start=0.0, epsilon_end=0.0, random_location=0.0, target_location=0.0,
                        updates=int(updates))
-    return replace(cfg, stages=[demo, *cfg.stages])
+    later = [replace(s, oracle_tries=s.oracle_tries or int(dagger_tries)) for s in cfg.stages]
+    return replace(cfg, stages=[demo, *later])
+
+
+def warm_started(cfg: DQNTrainConfig) -> bool:
+    """Whether a run learns from the oracle (demonstrations or its tries): reported apart from from-scratch runs."""
+    return any(s.kind == "oracle" or s.oracle_tries > 0 for s in cfg.stages)

@@ -138,24 +138,39 @@ def executed_q(model: DQNModel, states: torch.Tensor, actions: torch.Tensor) -> 
     return torch.where(actions[:, 0].to(q_push.device) == 0, q_push[rows, i, j], q_grasp[rows, i, j])
 
 
-def td_step(model: DQNModel, target_model: DQNModel, optimizer: torch.optim.Optimizer, batch: dict,
-            cfg: DQNUpdateConfig, weights=None) -> dict:
-    """One gradient step: {'loss': float, 'td_errors': (B,) y - Q, 'q': (B,), 'target': (B,)}.
+def _fit_loss(model: DQNModel, states: torch.Tensor, actions: torch.Tensor, y: torch.Tensor, wt: torch.Tensor,
+              cfg: DQNUpdateConfig) -> tuple[torch.Tensor, torch.Tensor]:
+    """(weighted mean Huber loss of Q(s, a) against y, Q of the first B actions); grasps also fitted at
+    r + K/2 with ``grasp_symmetry`` (the same grasp for parallel jaws)."""
+    n = actions.shape[0]
+    fit_states, fit_actions, fit_y, fit_w = states, actions, y, wt
+    if cfg.grasp_symmetry:
+        rows = torch.nonzero(actions[:, 0] == 1).flatten()
+        if rows.numel():
+            mirrored = actions[rows].clone()
+            mirrored[:, 1] = (mirrored[:, 1] + model.config.num_rotations // 2) % model.config.num_rotations
+            fit_states, fit_actions = torch.cat([states, states[rows]]), torch.cat([actions, mirrored])
+            fit_y, fit_w = torch.cat([y, y[rows]]), torch.cat([wt, wt[rows]])
+    q_all = executed_q(model, fit_states, fit_actions)
+    per_sample = F.huber_loss(q_all, fit_y, reduction="none", delta=cfg.huber_delta)
+    return (per_sample * fit_w).mean(), q_all[:n]
 
-    ``batch`` is a dict of tensors (see :func:`collate`) or the list of
-    transitions :meth:`PrioritizedReplay.sample` gives. ``weights`` are the
-    replay's importance weights (default 1); the loss is the weighted mean of
-    Huber(Q(s, a) - y) over the batch.
-    """
+
+def _check_pixels(states: torch.Tensor, actions: torch.Tensor) -> None:
+    h, w = states.shape[-2:]
+    i, j = actions[:, 2], actions[:, 3]
+    if bool((i < 0).any() or (i >= h).any() or (j < 0).any() or (j >= w).any()):
+        raise ValueError(f"action pixels must lie inside the {h}x{w} heightmap")
+
+
+def td_loss(model: DQNModel, target_model: DQNModel, batch, cfg: DQNUpdateConfig, weights=None) -> dict:
+    """The TD loss of a batch (a tensor, not yet stepped) with its targets, Q and TD errors."""
     device = model.device
     if isinstance(batch, (list, tuple)):
         batch = collate(list(batch), device, next_states=not cfg.stored_future)
     states = batch["state"].to(device)
     actions = torch.as_tensor(batch["action"]).to(device)
-    h, w = states.shape[-2:]
-    i, j = actions[:, 2], actions[:, 3]
-    if bool((i < 0).any() or (i >= h).any() or (j < 0).any() or (j >= w).any()):
-        raise ValueError(f"action pixels must lie inside the {h}x{w} heightmap")
+    _check_pixels(states, actions)
     rewards = torch.as_tensor(batch["reward"], dtype=torch.float32).to(device)
     dones = torch.as_tensor(batch["done"]).to(device)
     if cfg.stored_future:
@@ -168,23 +183,87 @@ def td_step(model: DQNModel, target_model: DQNModel, optimizer: torch.optim.Opti
     model.train()
     wt = torch.ones_like(y) if weights is None else torch.as_tensor(np.asarray(weights), dtype=torch.float32,
                                                                     device=device)
-    n = actions.shape[0]
-    fit_states, fit_actions, fit_y, fit_w = states, actions, y, wt
-    if cfg.grasp_symmetry:
-        rows = torch.nonzero(actions[:, 0] == 1).flatten()
-        if rows.numel():
-            mirrored = actions[rows].clone()
-            mirrored[:, 1] = (mirrored[:, 1] + model.config.num_rotations // 2) % model.config.num_rotations
-            fit_states, fit_actions = torch.cat([states, states[rows]]), torch.cat([actions, mirrored])
-            fit_y, fit_w = torch.cat([y, y[rows]]), torch.cat([wt, wt[rows]])
-    q_all = executed_q(model, fit_states, fit_actions)
-    per_sample = F.huber_loss(q_all, fit_y, reduction="none", delta=cfg.huber_delta)
-    loss = (per_sample * fit_w).mean()
-    q = q_all[:n]
+    loss, q = _fit_loss(model, states, actions, y, wt, cfg)
+    return {"loss": loss, "td_errors": (y - q.detach()).cpu().numpy().astype(np.float32),
+            "q": q.detach().cpu().numpy().astype(np.float32), "target": y.cpu().numpy().astype(np.float32)}
+
+
+def label_loss(model: DQNModel, items: list[dict], cfg: DQNUpdateConfig) -> torch.Tensor:
+    """Huber loss of Q at each labelled try against its reward (a try has no future value)."""
+    device = model.device
+    states = torch.stack([_state_tensor(t["state"]) for t in items]).to(device)
+    actions = torch.as_tensor(np.stack([np.asarray(t["action"], np.int64) for t in items]), device=device)
+    _check_pixels(states, actions)
+    y = torch.as_tensor([float(t["reward"]) for t in items], dtype=torch.float32, device=device)
+    model.train()
+    loss, _ = _fit_loss(model, states, actions, y, torch.ones_like(y), cfg)
+    return loss
+
+
+def margin_loss(model: DQNModel, demos: list[dict], margin: float = 0.2, radius_px: int = 4) -> torch.Tensor:
+    """DQfD's large-margin loss (Hester et al. 2018): max_a [Q(s, a) + l(a_E, a)] - Q(s, a_E).
+
+    l is ``margin`` everywhere except at the demonstrated primitive within ``radius_px`` of its pixel
+    (any rotation): neighbouring pixels are the same motion to within the hand's size.
+    """
+    device = model.device
+    states = torch.stack([_state_tensor(t["state"]) for t in demos]).to(device)
+    model.train()
+    q_push, q_grasp = model(states)                        # (B, K, H, W) each
+    h, w = q_push.shape[-2:]
+    rows = torch.arange(h, device=device)[:, None]
+    cols = torch.arange(w, device=device)[None, :]
+    losses = []
+    for b, demo in enumerate(demos):
+        grasp, r, i, j = (int(v) for v in demo["action"])
+        near = ((rows - i) ** 2 + (cols - j) ** 2) <= radius_px ** 2
+        pen_same = torch.where(near, 0.0, float(margin))[None]
+        pen_other = torch.full((1, h, w), float(margin), device=device)
+        same, other = (q_grasp[b], q_push[b]) if grasp else (q_push[b], q_grasp[b])
+        best = torch.maximum((same + pen_same).amax(), (other + pen_other).amax())
+        losses.append(best - same[r, i, j])
+    return torch.stack(losses).mean()
+
+
+def learning_step(model: DQNModel, target_model: DQNModel, optimizer: torch.optim.Optimizer, cfg: DQNUpdateConfig,
+                  batch=None, weights=None, labels: list[dict] | None = None, demos: list[dict] | None = None,
+                  label_weight: float = 1.0, margin_weight: float = 1.0, margin: float = 0.2,
+                  margin_radius_px: int = 4) -> dict:
+    """One gradient step on TD loss (replay batch) + label loss (tries) + margin loss (demonstrations).
+
+    Returns the floats of each term present ('loss' the TD loss, 'label_loss', 'margin_loss') and the TD
+    batch's 'td_errors' (for the replay's priorities)."""
+    total = torch.zeros((), device=model.device)
+    out: dict = {}
+    if batch:
+        td = td_loss(model, target_model, batch, cfg, weights)
+        total = total + td["loss"]
+        out.update(loss=float(td["loss"].detach()), td_errors=td["td_errors"], q=td["q"], target=td["target"])
+    if labels:
+        value = label_loss(model, labels, cfg)
+        total = total + label_weight * value
+        out["label_loss"] = float(value.detach())
+    if demos:
+        value = margin_loss(model, demos, margin, margin_radius_px)
+        total = total + margin_weight * value
+        out["margin_loss"] = float(value.detach())
+    if not out:
+        return out
     optimizer.zero_grad(set_to_none=True)
-    loss.backward()
+    total.backward()
     if cfg.grad_clip > 0:
         torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
     optimizer.step()
-    return {"loss": float(loss.detach()), "td_errors": (y - q.detach()).cpu().numpy().astype(np.float32),
-            "q": q.detach().cpu().numpy().astype(np.float32), "target": y.cpu().numpy().astype(np.float32)}
+    return out
+
+
+def td_step(model: DQNModel, target_model: DQNModel, optimizer: torch.optim.Optimizer, batch: dict,
+            cfg: DQNUpdateConfig, weights=None) -> dict:
+    """One gradient step: {'loss': float, 'td_errors': (B,) y - Q, 'q': (B,), 'target': (B,)}.
+
+    ``batch`` is a dict of tensors (see :func:`collate`) or the list of
+    transitions :meth:`PrioritizedReplay.sample` gives. ``weights`` are the
+    replay's importance weights (default 1); the loss is the weighted mean of
+    Huber(Q(s, a) - y) over the batch.
+    """
+    return learning_step(model, target_model, optimizer, cfg, batch, weights)

@@ -218,11 +218,41 @@ def test_warm_start_from_the_oracle_comes_first_and_is_recorded(tmp_path):
 
     recorded = json.loads((run / "iosg-run.json").read_text())["config"]["stages"]
     assert recorded[0]["kind"] == "oracle" and recorded[0]["iterations"] == 8
-    # the grasps the oracle simulated before acting are labelled transitions too: more than one per motion
+    # DQfD: each oracle motion is a demonstration; the grasps it simulated before acting are labelled tries
+    # (their target is their reward), kept apart from the replay's transitions; DAgger: later stages try the
+    # oracle's candidates on the learner's states
+    from iosg_cli.train.labels import SOURCE_CODES, LabelStore
     from iosg_cli.train.replay import PrioritizedReplay
 
-    last = (run / "checkpoints" / "last").read_text().strip()
-    replay = PrioritizedReplay.load(run / "checkpoints" / last / "replay.npz")
-    assert len(replay) > len(log)
+    last = run / "checkpoints" / (run / "checkpoints" / "last").read_text().strip()
+    store = LabelStore.load(last / "labels.npz")
+    oracle_motions = sum(r["stage"] == "warm-start-oracle" for r in log)
+    assert store.counts()["demos"] == oracle_motions
+    sources = store._source[:store.items_added]
+    assert (sources == SOURCE_CODES["oracle"]).sum() >= 1 and recorded[1]["oracle_tries"] > 0
+    assert len(PrioritizedReplay.load(last / "replay.npz")) <= len(log)      # executed motions only
+    assert all(np.isfinite(float(r["margin_loss"])) for r in log if r["stage"] == "warm-start-oracle")
     res = iosg("train-dqn", "--run", str(tmp_path / "x"), "--warm-start", "teacher")
     assert res.returncode == 2 and "--warm-start" in res.stderr
+
+
+def test_a_compact_copy_leaves_the_buffers_out_and_resumes_to_the_end(tiny, tmp_path):
+    folder, _ = tiny
+    run = tmp_path / "cut"
+    res = iosg("train-dqn", "--run", str(run), "--config", str(folder / "tiny.yaml"), "--seed", "3", "--iterations", "4")
+    assert res.returncode == 0, res.stderr
+    small = tmp_path / "small"
+    res = iosg("train-dqn", "--run", str(run), "--compact", str(small))
+    assert res.returncode == 0, res.stderr
+    ckpt = small / "checkpoints" / (small / "checkpoints" / "last").read_text().strip()
+    assert (ckpt / "compact.json").is_file() and (ckpt / "dqn" / "model.safetensors").is_file()
+    assert not (ckpt / "replay.npz").exists() and not (ckpt / "labels.npz").exists()
+    assert list((small / "coordinator").glob("part-*.npz")) or not list((run / "coordinator").glob("part-*.npz"))
+    before = len(rows(small))
+    res = iosg("train-dqn", "--run", str(small))
+    assert res.returncode == 0, res.stderr
+    log = rows(small)
+    assert len(log) > before and log[-1]["stage"] == "s3"
+    assert [int(r["iteration"]) for r in log] == list(range(1, len(log) + 1))
+    res = iosg("train-dqn", "--run", str(run), "--compact", str(small))        # never into a folder in use
+    assert res.returncode == 2 and "not empty" in res.stderr

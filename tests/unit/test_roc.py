@@ -98,14 +98,21 @@ def test_roc_figure_draws_both_panels(tmp_path):
     rng = np.random.default_rng(2)
     labels = rng.integers(0, 2, 400)
     scores = np.clip(0.5 + 0.3 * (labels - 0.5) + rng.normal(0, 0.15, 400), 0, 1)
-    path = roc_figure(scores, labels, tmp_path / "roc.png", tau=0.8)
+    path = roc_figure(scores, labels, tmp_path / "roc.png", tau=0.8, title="iosg")
+    assert path == tmp_path / "roc.png" and 20_000 < path.stat().st_size < 1_000_000
+    assert [p.name for p in tmp_path.iterdir()] == ["roc.png"]            # written atomically: no temporary left
     img = cv2.imread(str(path))
     assert img is not None and img.shape == (520, 1040, 3)
+    assert (img < 250).any(axis=2).mean() > 0.03                          # not blank
     left, right = img[:, :520], img[:, 520:]
     is_blue = lambda im: ((im[..., 0] > 150) & (im[..., 2] < 100)).sum()       # noqa: E731 (BGR)
     is_green = lambda im: ((im[..., 1] > 120) & (im[..., 0] < 90) & (im[..., 2] < 90)).sum()   # noqa: E731
+    is_red = lambda im: ((im[..., 2] > 180) & (im[..., 1] < 110) & (im[..., 0] < 110)).sum()   # noqa: E731
     assert is_blue(left) > 300                                  # the ROC curve
     assert is_green(right) > 100 and is_green(left) == 0         # grasped samples in the scatter only
+    top, bottom = right[: 260], right[260:]
+    assert is_green(top) > 10 * max(is_green(bottom), 1)        # grasped above, failed below
+    assert is_red(bottom) > 100
 
 
 def test_load_scores_from_json_and_npz(tmp_path):

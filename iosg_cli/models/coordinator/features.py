@@ -43,6 +43,42 @@ def grasp_crop(depth_hm: np.ndarray, i: int, j: int, theta: float, radius: int =
                           borderMode=cv2.BORDER_CONSTANT, borderValue=0.0).astype(np.float32)
 
 
+def best_q_index(q: np.ndarray, valid: np.ndarray | None = None) -> tuple[int, int, int]:
+    """(r, i, j) of the largest finite value of a (K, H, W) Q-map, only where ``valid`` ((H, W) or (K, H, W))
+    if that leaves any pixel: the same index as ``policy.coordinator.best_index``, without its full-size copies.
+
+    One arg-max over the candidates (the valid pixels of every rotation, in (r, i, j) order, so ties go to the
+    first index as there); NaN or inf among them (NumPy's arg-max would pick a NaN) or no finite candidate falls
+    back to the masked copies.
+    """
+    q = np.asarray(q)
+    if q.ndim != 3:
+        raise ValueError(f"Q-map must have shape (K, H, W), got {q.shape}")
+    k, h, w = q.shape
+    if valid is not None and valid.any():
+        if valid.ndim == 2:
+            pixels = np.flatnonzero(valid)
+            candidates = q.reshape(k, h * w)[:, pixels]
+            flat = int(np.argmax(candidates))
+            if np.isfinite(candidates.flat[flat]):
+                r, t = divmod(flat, pixels.size)
+                return (r, *map(int, divmod(int(pixels[t]), w)))
+        else:
+            cells = np.flatnonzero(valid)
+            candidates = q.reshape(-1)[cells]
+            flat = int(np.argmax(candidates))
+            if np.isfinite(candidates[flat]):
+                return tuple(int(v) for v in np.unravel_index(int(cells[flat]), q.shape))
+    else:
+        flat = int(np.argmax(q))
+        if np.isfinite(q.flat[flat]):
+            return tuple(int(v) for v in np.unravel_index(flat, q.shape))
+    values = np.where(np.isfinite(q), q, -np.inf)          # NaN or inf among the candidates: mask them
+    if valid is not None and valid.any():
+        values = np.where(valid if valid.ndim == 3 else valid[None], values, -np.inf)
+    return tuple(int(v) for v in np.unravel_index(int(np.argmax(values)), q.shape))
+
+
 def coordinator_features(q_g: float, q_p: float, r_b: float, n_b: float, c_g: float) -> np.ndarray:
     """The five domain features in the model's order (q_g, q_p, r_b, n_b, c_g) as float32 (5,)."""
     values = np.array([q_g, q_p, r_b, n_b, c_g], dtype=np.float32)
@@ -51,6 +87,16 @@ def coordinator_features(q_g: float, q_p: float, r_b: float, n_b: float, c_g: fl
         raise ValueError(f"coordinator features must be finite, got {', '.join(bad)} = "
                          f"{', '.join(str(values[FEATURE_NAMES.index(n)]) for n in bad)}")
     return values
+
+
+def _window(mask: np.ndarray, margin: int = 0) -> tuple[slice, slice] | None:
+    """Rows and columns of the bounding box of ``mask`` grown by ``margin`` (within the map); None if empty."""
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    if rows.size == 0:
+        return None
+    h, w = mask.shape
+    return (slice(max(0, rows[0] - margin), min(h, rows[-1] + margin + 1)),
+            slice(max(0, cols[0] - margin), min(w, cols[-1] + margin + 1)))
 
 
 def estimated_target_mask(similarity: np.ndarray, threshold: float = 0.5) -> np.ndarray:
@@ -64,15 +110,24 @@ def estimated_target_mask(similarity: np.ndarray, threshold: float = 0.5) -> np.
     if sim.ndim != 2:
         raise ValueError(f"similarity map must be 2-D (H, W), got shape {sim.shape}")
     above = sim >= threshold                      # NaN never passes
-    if not above.any():
-        return np.zeros(sim.shape, dtype=bool)
+    box = _window(above)
+    out = np.zeros(sim.shape, dtype=bool)
+    if box is None:
+        return out
+    # components inside the bounding box of the pixels above: the same regions, labelled in the same
+    # (raster) order, as over the whole map
+    above, sim = above[box], sim[box]
     n, labels = cv2.connectedComponents(above.astype(np.uint8), connectivity=8)
     flat = labels.ravel()
     sums = np.bincount(flat, weights=np.where(above, sim, 0.0).ravel(), minlength=n)
     counts = np.bincount(flat, minlength=n)
     means = sums[1:] / counts[1:]
     order = np.lexsort((-counts[1:], -means))     # highest mean first, then largest area
-    return labels == int(order[0]) + 1
+    out[box] = labels == int(order[0]) + 1
+    return out
+
+
+BORDER_WIDTH_PX = 10     # GTI's border ring around the target mask (r_b, n_b)
 
 
 def features_from_maps(q_g: float, q_p: float, similarity: np.ndarray, depth_hm: np.ndarray, c_g: int,
@@ -81,5 +136,7 @@ def features_from_maps(q_g: float, q_p: float, similarity: np.ndarray, depth_hm:
     from iosg_cli.tasks.features import border_occupancy   # imported here: iosg_cli.tasks pulls in the scene package
 
     mask = estimated_target_mask(similarity, threshold)
-    r_b, n_b = border_occupancy(mask, np.asarray(depth_hm))
+    depth_hm = np.asarray(depth_hm)
+    box = _window(mask, BORDER_WIDTH_PX)          # the ring lies within the mask's box grown by its width
+    r_b, n_b = (0.0, 0.0) if box is None else border_occupancy(mask[box], depth_hm[box], BORDER_WIDTH_PX)
     return coordinator_features(q_g, q_p, r_b, n_b, c_g), mask

@@ -1,0 +1,148 @@
+"""Dense labels: the label store, augmentation by rotation and shift, the label and margin losses."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from iosg_cli import geometry
+from iosg_cli.errors import IosgError
+from iosg_cli.models.dqn import DQNModel
+from iosg_cli.tasks.tries import distinct_best
+from iosg_cli.train.augment import rotate_state, shift_state
+from iosg_cli.train.dqn_update import DQNUpdateConfig, executed_q, learning_step, margin_loss
+from iosg_cli.train.labels import LabelStore
+from iosg_cli.train.replay import compact_state
+from iosg_cli.types import Action, Primitive, Workspace
+
+H = 32
+
+
+def _state(seed=0, marker=None):
+    rng = np.random.default_rng(seed)
+    depth = np.zeros((H, H), np.float32)
+    if marker is not None:
+        depth[marker] = 0.05
+    color = rng.integers(0, 255, (H, H, 3)).astype(np.uint8)
+    return compact_state(color, depth, (depth > 0).astype(np.float32))
+
+
+def test_the_store_balances_outcomes_and_drops_items_of_reused_states(tmp_path):
+    store = LabelStore(state_capacity=3, item_capacity=100)
+    first = store.add_state(_state(0))
+    for k in range(30):                                  # many failures, one success
+        store.add(first, [1, 0, k % H, 3], 0.0, False, "best")
+    store.add(first, [1, 2, 5, 5], 1.0, True, "target")
+    store.add(first, [0, 1, 4, 4], 0.5, False, "push")
+    rng = np.random.default_rng(0)
+    batch = store.sample(300, rng)
+    held = np.mean([b["held_target"] for b in batch])
+    assert 0.25 < held < 0.42                            # a third of the batches hold the target (3 groups)
+    assert store.counts() == {"grasp-held": 1, "grasp-failed": 30, "push-rewarded": 1, "push-unrewarded": 0,
+                              "demos": 0}
+    saved = store.save(tmp_path / "labels.npz")
+    for k in range(3):                                   # the ring turns over: the first state's items go
+        store.add(store.add_state(_state(k + 1)), [1, 0, 1, 1], 0.0, False, "object")
+    assert store.counts()["grasp-held"] == 0 and len(store) == 3
+    again = LabelStore.load(saved)
+    assert len(again) == 32
+    a, b = again.sample(5, np.random.default_rng(3)), LabelStore.load(saved).sample(5, np.random.default_rng(3))
+    assert all(np.array_equal(x["action"], y["action"]) for x, y in zip(a, b))
+
+
+def test_a_damaged_label_store_is_refused_naming_the_file(tmp_path):
+    bad = tmp_path / "labels.npz"
+    bad.write_bytes(b"not a zip")
+    with pytest.raises(IosgError) as err:
+        LabelStore.load(bad)
+    assert str(bad) in str(err.value) and "damaged" in str(err.value)
+    with pytest.raises(IosgError):
+        LabelStore.load(tmp_path / "missing.npz")
+
+
+@pytest.mark.parametrize("k", [1, 2, 4, 7])
+def test_rotating_a_state_moves_its_marker_and_the_action_with_it(k):
+    K = 16
+    state = _state(marker=(8, 22))
+    rotated, action = rotate_state(state, [1, 3, 8, 22], k, K)
+    assert action[1] == (3 + k) % K
+    i, j = int(action[2]), int(action[3])
+    assert rotated["depth"][i, j] > 0.04                 # the marker came along to the rotated pixel
+    # the same physical motion: the world pose rotates about the map centre by k * 2 pi / K
+    ws = Workspace(x=(0.0, H * 0.002), y=(0.0, H * 0.002), resolution=0.002)
+    centre = np.array([(H - 1) / 2, (H - 1) / 2]) * 0.002
+    phi = 2 * math.pi * k / K
+    rot = np.array([[math.cos(phi), -math.sin(phi)], [math.sin(phi), math.cos(phi)]])
+    before = np.array(geometry.pixel_to_world(8, 22, ws)[:2])
+    after = np.array(geometry.pixel_to_world(i, j, ws)[:2])
+    assert np.allclose(rot @ (before - centre) + centre, after, atol=0.0015)
+    assert Action(Primitive.GRASP, int(action[1]), i, j, K).theta == pytest.approx((3 * 2 * math.pi / K + phi)
+                                                                                   % (2 * math.pi))
+
+
+def test_a_pixel_rotated_or_shifted_off_the_map_drops_the_sample():
+    state = _state(marker=(0, 0))
+    assert rotate_state(state, [1, 0, 0, 0], 2, 16) is None        # a corner leaves the map when turned 45 degrees
+    assert shift_state(state, [1, 0, 0, 0], -1, 0) is None
+    moved, action = shift_state(state, [1, 0, 0, 0], 2, 3)
+    assert tuple(action[2:]) == (2, 3) and moved["depth"][2, 3] > 0.04 and moved["depth"][0, 0] == 0
+
+
+def test_distinct_best_keeps_apart_and_orders_by_value():
+    q = np.zeros((4, H, H), np.float32)
+    q[2, 10, 10], q[1, 11, 11], q[0, 20, 20], q[3, 5, 25] = 0.9, 0.8, 0.7, np.nan
+    picks = distinct_best(q, 3, 4)
+    assert picks[:2] == [(2, 10, 10), (0, 20, 20)]
+    valid = np.zeros((H, H), bool)
+    valid[20:, 20:] = True
+    assert distinct_best(q, 1, 4, valid) == [(0, 20, 20)]
+
+
+def _model():
+    torch.manual_seed(0)
+    return DQNModel(width=4, num_rotations=4, rotate_stride=2, heightmap_size=H)
+
+
+def test_label_steps_fit_q_to_the_outcome_of_each_try():
+    model = _model()
+    target = _model()
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+    cfg = DQNUpdateConfig(grasp_symmetry=True)
+    state = _state(marker=(16, 16))
+    items = [{"state": state, "action": np.array([1, 0, 16, 16]), "reward": 1.0},
+             {"state": state, "action": np.array([1, 0, 3, 3]), "reward": 0.0},
+             {"state": state, "action": np.array([0, 1, 16, 10]), "reward": 0.5}]
+    first = learning_step(model, target, opt, cfg, labels=items)["label_loss"]
+    for _ in range(150):
+        last = learning_step(model, target, opt, cfg, labels=items)["label_loss"]
+    assert last < 0.1 * first
+    from iosg_cli.train.dqn_update import _state_tensor
+
+    states = torch.stack([_state_tensor(state)] * 3)
+    with torch.no_grad():
+        q = executed_q(model, states, torch.tensor([[1, 0, 16, 16], [1, 0, 3, 3], [1, 2, 16, 16]]))
+    assert q[0] > q[1] + 0.5 and abs(float(q[2] - q[0])) < 0.25      # r + K/2 fitted too (symmetry)
+
+
+def test_the_margin_loss_is_zero_only_when_the_demonstration_leads_by_the_margin():
+    model = _model()
+    demo = [{"state": _state(marker=(16, 16)), "action": np.array([1, 0, 16, 16])}]
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+    cfg = DQNUpdateConfig()
+    start = float(margin_loss(model, demo, margin=0.2))
+    for _ in range(200):
+        learning_step(model, _model(), opt, cfg, demos=demo, margin=0.2)
+    end = float(margin_loss(model, demo, margin=0.2))
+    assert start > 0.2 and end < 0.1 * start
+    with torch.no_grad():
+        q_push, q_grasp = model(_state_tensor_batch(demo))
+    best = q_grasp[0, 0, 16, 16]
+    far = torch.cat([q_push[0].flatten(), q_grasp[0, :, :8].flatten()])
+    assert float(best - far.max()) > 0.1
+
+
+def _state_tensor_batch(items):
+    from iosg_cli.train.dqn_update import _state_tensor
+
+    return torch.stack([_state_tensor(t["state"]) for t in items])
