@@ -126,16 +126,10 @@ def table() -> str:
                     f"{c['ms_median']:.1f} ms median, {c['ms_p90']:.1f} ms p90 | <= 20 ms | {speed['threads']} CPU threads |")
     dqn = _load("dqn.json")
     if dqn:
-        full = "decision_definition" in dqn          # newer reports: "decision" is all of decide, "q_maps" the DQN
-        d, t, th = dqn["q_maps"] if full else dqn["decision"], dqn["td_step"], dqn["machine"]["threads"]
-        rows.append(f"| DQN forward: {dqn['rotations']} rotations x 2 heads at {dqn['heightmap']}x{dqn['heightmap']} "
+        d, t, th = dqn["decision"], dqn["td_step"], dqn["machine"]["threads"]
+        rows.append(f"| DQN decision: {dqn['rotations']} rotations x 2 heads at {dqn['heightmap']}x{dqn['heightmap']} "
                     f"(`{dqn['model']['trunk']}`, {dqn['parameters']} parameters) | {d['ms_median']:.1f} ms median, "
                     f"{d['ms_p90']:.1f} ms p90 | <= 40 ms | {th} CPU threads |")
-        if full:
-            d = dqn["decision"]
-            rows.append(f"| one coordinator decision (`decide`: DQN, best motions, features, m_t, f_a; perception "
-                        f"excluded) | {d['ms_median']:.1f} ms median, {d['ms_p90']:.1f} ms p90 | <= 50 ms | "
-                        f"{th} CPU threads |")
         rows.append(f"| DQN TD step, batch {t['batch']} (target forward over all rotations, backward, Adam) | "
                     f"{t['ms_median']:.0f} ms median, {t['ms_p90']:.0f} ms p90 | - | {th} CPU threads |")
         st = dqn.get("td_step_stored_future")

@@ -45,7 +45,7 @@ def eval_qmaps_command(
     """Try the model's best grasps (and pushes) and the oracle's in the simulator; report how Q ranks them."""
     from iosg_cli.commands.eval import expand_scenes
     from iosg_cli.evaluation.inputs import model_inputs, similarity_model_inputs
-    from iosg_cli.evaluation.qmaps import QmapEvalConfig, evaluate_qmaps, load_models
+    from iosg_cli.evaluation.qmaps import QmapEvalConfig, evaluate_qmaps
     from iosg_cli.evaluation.report import write_report
     from iosg_cli.fileio import check_output_file, refuse_input_as_output
     from iosg_cli.models.bundle import BUNDLE_FOLDERS, VARIANTS
@@ -71,7 +71,6 @@ def eval_qmaps_command(
 
         load_checkpoint(similarity_model, "tsn", TSN)        # resolve (and pull) once, before the states start
     folder = resolve_bundle(model)
-    load_models(folder, config)                      # the models load (and the coordinator is there), once
     made: list[Path] = []
     tmp = None
     if pictures is not None:
@@ -82,10 +81,10 @@ def eval_qmaps_command(
         made = missing_folders(pictures)
         tmp = new_folder_beside(pictures, "pictures")
         config = replace(config, pictures_dir=str(tmp))
-    from iosg_cli.evaluation.runner import EvaluationInterrupted, _signals_raise
+    from iosg_cli.evaluation.runner import EvaluationInterrupted, signals_raise
 
     try:
-        with _signals_raise(), progress_bar() as bar:      # SIGTERM, like Ctrl-C, stops the workers first
+        with signals_raise(), progress_bar() as bar:      # SIGTERM, like Ctrl-C, stops the workers first
             task = bar.add_task(f"Q-maps on {len(files)} scene(s)", total=len(files) * trials)
             report = evaluate_qmaps(str(folder), files, config, progress=lambda s: bar.advance(task))
     except BaseException as exc:

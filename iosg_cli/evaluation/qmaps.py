@@ -30,10 +30,6 @@ import numpy as np
 
 from iosg_cli.errors import IosgError
 
-_MODELS: dict = {}       # per process: (folder, coordinator, device) -> (dqn, coordinator model)
-_PERCEIVERS: dict = {}   # per process: (similarity, segmenter, model) -> perceive
-
-
 @dataclass(frozen=True)
 class QmapEvalConfig:
     trials: int = 1                     # states per scene (trial k: the initial scene of eval's trial k)
@@ -130,34 +126,19 @@ def _top(state: dict) -> dict | None:
 
 # ------------------------------------------------------------------ one state
 
-def load_models(bundle, config: QmapEvalConfig | None = None):
-    """(dqn, coordinator model or None) of a bundle path or zoo:NAME, with ``config.coordinator``; loaded once per
-    process (``evaluate_qmaps`` with that bundle finds them loaded)."""
-    from iosg_cli.policy.coordinator import DEFAULT_BUNDLE, resolve_bundle
-
-    config = config or QmapEvalConfig()
-    return _bundle_models(str(resolve_bundle(str(bundle) if bundle else DEFAULT_BUNDLE)), config.coordinator,
-                          config.device)
-
-
 def _bundle_models(folder: str, coordinator: str | None, device: str | None):
-    if coordinator is not None and not (Path(folder) / coordinator).is_dir():
-        coordinator = None                       # a checkpoint before stage 2: Q-maps only, no p_c
-    key = (str(folder), coordinator, device)
-    if key not in _MODELS:
-        from iosg_cli.policy.coordinator import load_bundle
+    """(dqn, coordinator model or None) of a bundle folder; a checkpoint from before stage 2 has Q-maps only."""
+    from iosg_cli.policy.coordinator import load_bundle
 
-        _MODELS[key] = load_bundle(folder, coordinator, device)
-    return _MODELS[key]
+    if coordinator is not None and not (Path(folder) / coordinator).is_dir():
+        coordinator = None
+    return load_bundle(folder, coordinator, device)
 
 
 def _perceiver(config: QmapEvalConfig):
-    key = (config.similarity, config.segmenter, config.similarity_model)
-    if key not in _PERCEIVERS:
-        from iosg_cli.perception.pipeline import make_perceiver
+    from iosg_cli.perception.pipeline import make_perceiver
 
-        _PERCEIVERS[key] = make_perceiver(config.similarity, config.segmenter, config.similarity_model)
-    return _PERCEIVERS[key]
+    return make_perceiver(config.similarity, config.segmenter, config.similarity_model)
 
 
 def candidate_tries(d, depth: np.ndarray, config: QmapEvalConfig, oracle_grasps=()) -> list[tuple]:
@@ -311,13 +292,24 @@ def qmap_picture(color: np.ndarray, q_grasp: np.ndarray, q_push: np.ndarray, tri
 
 # ------------------------------------------------------------------ the run
 
+def _scene_states(dqn, coordinator, scene_file: str, config: QmapEvalConfig, perceive, progress=None) -> list[dict]:
+    """Every trial's state record of one scene."""
+    states = []
+    for trial in range(config.trials):
+        states.append(evaluate_state(dqn, coordinator, scene_file, trial, config, perceive))
+        if progress:
+            progress(states[-1])
+    return states
+
+
 def _qmap_job(job, view):
-    """One state in a worker: the bundle's models loaded once per process."""
-    scene_file, trial, config, folder = job
+    """One scene's states in a worker: the bundle's models and the perceiver loaded once for them."""
+    scene_file, config, folder = job
     dqn, coordinator = _bundle_models(view.path(folder), config.coordinator, config.device)
-    record = evaluate_state(dqn, coordinator, view.path(scene_file), trial, config)
-    record["file"] = scene_file
-    return record
+    states = _scene_states(dqn, coordinator, view.path(scene_file), config, _perceiver(config))
+    for record in states:
+        record["file"] = scene_file
+    return states
 
 
 def _resolve(bundle):
@@ -351,30 +343,26 @@ def evaluate_qmaps(bundle, scene_files: list, config: QmapEvalConfig | None = No
         raise IosgError("no scenes to evaluate", source="scenes", fix="give scene files or folders")
     models, folder, name = _resolve(bundle)
     started = time.perf_counter()
-    if models is not None:
-        if config.workers > 1:
-            raise IosgError("models already loaded run in this process only", source="--workers",
-                            fix="give the bundle as a folder to use several workers, or use workers=1")
-        dqn, coordinator = models
+    if models is not None and config.workers > 1:
+        raise IosgError("models already loaded run in this process only", source="--workers",
+                        fix="give the bundle as a folder to use several workers, or use workers=1")
+    if models is None:                           # loaded here: a broken bundle is refused before any state
+        models = _bundle_models(str(folder), config.coordinator, config.device)
+    num_rotations = int(models[0].config.num_rotations)
+    if config.workers == 1:
         perceive = _perceiver(config)
-        states = []
-        for f in files:
-            for t in range(config.trials):
-                states.append(evaluate_state(dqn, coordinator, f, t, config, perceive))
-                if progress:
-                    progress(states[-1])
-        num_rotations = int(dqn.config.num_rotations)
+        states = [r for f in files for r in _scene_states(*models, f, config, perceive, progress)]
     else:
         from iosg_cli.parallel.executor import ExecutorConfig, make_executor
 
-        _bundle_models(str(folder), config.coordinator, config.device)   # refuse a broken bundle first
-        jobs = [(f, t, config, str(folder)) for f in files for t in range(config.trials)]
-        with make_executor(ExecutorConfig("local", config.workers)) as executor:
-            states = executor.map(_qmap_job, jobs, (), (lambda k, r: progress(r)) if progress else None)
-        from iosg_cli.models.checkpoint import read_config
+        def scene_done(k, records):
+            for record in records:
+                progress(record)
 
-        dqn_config = read_config(Path(folder) / "dqn" / "config.json")
-        num_rotations = dqn_config.get("num_rotations") if isinstance(dqn_config, dict) else None
+        jobs = [(f, config, str(folder)) for f in files]
+        with make_executor(ExecutorConfig("local", config.workers)) as executor:
+            states = [r for records in executor.map(_qmap_job, jobs, (), scene_done if progress else None)
+                      for r in records]
     return build_report(states, config, name, folder, num_rotations, time.perf_counter() - started)
 
 
@@ -396,5 +384,5 @@ def build_report(states: list[dict], config: QmapEvalConfig, model: str, folder=
             **({"seconds": seconds} if seconds is not None else {})}
 
 
-__all__ = ["QmapEvalConfig", "evaluate_qmaps", "load_models", "evaluate_state", "qmap_metrics", "ranking_auc",
+__all__ = ["QmapEvalConfig", "evaluate_qmaps", "evaluate_state", "qmap_metrics", "ranking_auc",
            "qmap_picture", "candidate_tries", "build_report"]

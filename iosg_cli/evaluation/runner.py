@@ -141,7 +141,7 @@ def _with_model_paths(config: EvalConfig, path: Callable) -> EvalConfig:
 
 
 @contextmanager
-def _signals_raise():
+def signals_raise():
     """In the main thread, SIGTERM raises ``EvaluationInterrupted`` (SIGINT already raises KeyboardInterrupt)."""
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -178,7 +178,7 @@ def run_evaluation(scene_files: list[Path], config: EvalConfig,
 
     run_config = _with_model_paths(config, driver_path)     # a worker has another working folder
     jobs = [(str(f), t, run_config) for f in scene_files for t in range(config.trials)]
-    with _signals_raise(), make_executor(executor_cfg) as executor:
+    with signals_raise(), make_executor(executor_cfg) as executor:
         files = _job_files(scene_files, run_config) if executor.backend == "ray" else []
         results = executor.map(_eval_job, jobs, files, (lambda k, r: progress(r)) if progress else None)
     return results

@@ -52,13 +52,37 @@ def similarity_input(obs: Observation) -> np.ndarray:
 
 def best_index(q: np.ndarray, valid: np.ndarray | None = None) -> tuple[int, int, int]:
     """(r, i, j) of the largest finite value of a (K, H, W) map, only where ``valid`` ((H, W) or (K, H, W))
-    if that leaves any pixel."""
-    values = np.where(np.isfinite(q), q, -np.inf)
+    if that leaves any pixel; ties go to the first index in (r, i, j) order.
+
+    One arg-max over the candidates without full-size copies; NaN or inf among them (NumPy's arg-max would
+    pick a NaN) or no finite candidate falls back to masked copies.
+    """
+    q = np.asarray(q)
+    if q.ndim != 3:
+        raise ValueError(f"Q-map must have shape (K, H, W), got {q.shape}")
+    k, h, w = q.shape
+    if valid is not None and valid.any():
+        if valid.ndim == 2:
+            pixels = np.flatnonzero(valid)
+            candidates = q.reshape(k, h * w)[:, pixels]
+            flat = int(np.argmax(candidates))
+            if np.isfinite(candidates.flat[flat]):
+                r, t = divmod(flat, pixels.size)
+                return (r, *map(int, divmod(int(pixels[t]), w)))
+        else:
+            cells = np.flatnonzero(valid)
+            candidates = q.reshape(-1)[cells]
+            flat = int(np.argmax(candidates))
+            if np.isfinite(candidates[flat]):
+                return tuple(int(v) for v in np.unravel_index(int(cells[flat]), q.shape))
+    else:
+        flat = int(np.argmax(q))
+        if np.isfinite(q.flat[flat]):
+            return tuple(int(v) for v in np.unravel_index(flat, q.shape))
+    values = np.where(np.isfinite(q), q, -np.inf)          # NaN or inf among the candidates: mask them
     if valid is not None and valid.any():
         values = np.where(valid if valid.ndim == 3 else valid[None], values, -np.inf)
-    flat = int(np.argmax(values))
-    r, i, j = np.unravel_index(flat, q.shape)
-    return int(r), int(i), int(j)
+    return tuple(int(v) for v in np.unravel_index(int(np.argmax(values)), q.shape))
 
 
 def decide(dqn, obs: Observation, c_g: int, coordinator=None, mask_threshold: float = 0.5,
@@ -70,7 +94,7 @@ def decide(dqn, obs: Observation, c_g: int, coordinator=None, mask_threshold: fl
     With a ``memory``, the argmax of each head skips the motions that just failed on this scene (a
     grasp falls back to any occupied pixel, then to any pixel, only when nothing else is left).
     """
-    from iosg_cli.models.coordinator.features import best_q_index, features_from_maps, grasp_crop
+    from iosg_cli.models.coordinator.features import features_from_maps, grasp_crop
     from iosg_cli.models.dqn import build_state
 
     hms = obs.heightmaps
@@ -85,21 +109,10 @@ def decide(dqn, obs: Observation, c_g: int, coordinator=None, mask_threshold: fl
         if narrowed is not None and narrowed.any():
             grasp_ok = narrowed
         push_ok = memory.allowed(Primitive.PUSH, q_push.shape)
-    grasp, push = best_q_index(q_grasp, grasp_ok), best_q_index(q_push, push_ok)     # = best_index, faster
+    grasp, push = best_index(q_grasp, grasp_ok), best_index(q_push, push_ok)
     features, mask = features_from_maps(float(q_grasp[grasp]), float(q_push[push]), s, depth, c_g, mask_threshold)
     crop = grasp_crop(depth, grasp[1], grasp[2], grasp[0] * 2.0 * np.pi / K)
-    p_c = None
-    if coordinator is not None:
-        import torch
-
-        # f_a on one intra-op thread: its ops are tiny, and threads meeting after each one wait longer than it runs
-        threads = torch.get_num_threads()
-        torch.set_num_threads(1)
-        try:
-            with torch.inference_mode():
-                p_c = float(coordinator.confidence(features, crop))
-        finally:
-            torch.set_num_threads(threads)
+    p_c = float(coordinator.confidence(features, crop)) if coordinator is not None else None
     return Decision(q_push, q_grasp, push, grasp, features, crop, mask, p_c, depth)
 
 

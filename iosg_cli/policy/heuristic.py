@@ -210,13 +210,11 @@ class HeuristicPolicy:
 
     # ------------------------------------------------------------ lookahead
     def _grasp_works(self, action: Action, depth: np.ndarray) -> bool:
-        env = self.env
-        pos, theta, surface = env.action_geometry(action, depth)
+        from iosg_cli.tasks.tries import try_grasp
+
         self.tries["grasp"] += 1
-        with env.lookahead():
-            out = env.execute(Primitive.GRASP, pos, theta, surface)
-            held = out.held_body == env.target.body
-        self.grasp_tries.append((action, bool(held)))
+        held = try_grasp(self.env, action, depth, self.env.truth()).held_target
+        self.grasp_tries.append((action, held))
         return held
 
     def _score_push(self, action: Action, depth: np.ndarray, exploring: bool, threshold: int) -> float:

@@ -7,6 +7,7 @@ import numpy as np
 from iosg_cli.types import Workspace
 
 OCCUPIED_RANGE = (0.02, 0.30)   # heights (m) that count as an object in the border ring
+BORDER_RING_PX = 10             # GTI's border ring around the target mask (r_b, n_b)
 
 
 def dilate(mask: np.ndarray, radius_px: int) -> np.ndarray:
@@ -18,12 +19,12 @@ def dilate(mask: np.ndarray, radius_px: int) -> np.ndarray:
     return cv2.dilate(mask.astype(np.uint8), kernel) > 0
 
 
-def border_ring(mask: np.ndarray, width_px: int = 10) -> np.ndarray:
+def border_ring(mask: np.ndarray, width_px: int = BORDER_RING_PX) -> np.ndarray:
     """Ring ``width_px`` wide around ``mask``: dilate by the width, subtract the mask."""
     return dilate(mask, width_px) & ~mask.astype(bool)
 
 
-def border_occupancy(mask: np.ndarray, depth_hm: np.ndarray, width_px: int = 10,
+def border_occupancy(mask: np.ndarray, depth_hm: np.ndarray, width_px: int = BORDER_RING_PX,
                      height_range: tuple[float, float] = OCCUPIED_RANGE) -> tuple[float, float]:
     """GTI's (r_b, n_b): occupied fraction of the ring, and occupied ring pixels / mask area."""
     mask = mask.astype(bool)

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from iosg_cli.env import StepResult
-from iosg_cli.tasks.features import border_occupancy, objects_on_top, path_crosses
+from iosg_cli.tasks.features import BORDER_RING_PX, border_occupancy, objects_on_top, path_crosses
 from iosg_cli.types import Action, GroundTruth, Primitive, Workspace
 
 
@@ -22,7 +22,7 @@ class SceneFeatures:
     target_center: tuple[float, float] | None   # (row, col) of the visible target, if any
 
 
-def scene_features(truth: GroundTruth, depth_hm: np.ndarray, ring_px: int = 10) -> SceneFeatures:
+def scene_features(truth: GroundTruth, depth_hm: np.ndarray, ring_px: int = BORDER_RING_PX) -> SceneFeatures:
     visible = truth.seg_heightmap == truth.target_id if truth.target_id is not None else np.zeros_like(depth_hm, bool)
     r_b, n_b = border_occupancy(visible, depth_hm, ring_px)
     centre = None
@@ -64,6 +64,14 @@ def grasp_reward(grasped_target: bool, best_pixel_in_target: bool) -> float:
     if grasped_target:
         return 1.0
     return 0.5 if best_pixel_in_target else 0.0
+
+
+def grasp_label(held_target: bool, truth: GroundTruth, action: Action) -> float:
+    """The grasp reward of a grasp at ``action`` on the scene ``truth`` describes: 1 if it held the target,
+    0.5 if its pixel lies in the visible target mask, else 0."""
+    mask = visible_target(truth)
+    inside = 0 <= action.i < mask.shape[0] and 0 <= action.j < mask.shape[1] and bool(mask[action.i, action.j])
+    return float(grasp_reward(bool(held_target), inside))
 
 
 def push_path_pixels(i: int, j: int, theta: float, length_m: float, resolution: float):
@@ -121,10 +129,9 @@ def label_reward(task_kind: str, action: Action, result: StepResult, truth_befor
         return float(explorer_reward(before, after, crosses))
     if action.primitive == Primitive.PUSH:
         return float(coordination_push_reward(before, after, crosses, target_moved(before, after)))
-    inside = 0 <= action.i < mask.shape[0] and 0 <= action.j < mask.shape[1] and bool(mask[action.i, action.j])
-    return float(grasp_reward(result.grasped_target, inside))
+    return grasp_label(result.grasped_target, truth_before, action)
 
 
-__all__ = ["label_reward", "target_moved", "visible_target", "SceneFeatures", "scene_features", "explorer_reward",
+__all__ = ["label_reward", "grasp_label", "target_moved", "visible_target", "SceneFeatures", "scene_features", "explorer_reward",
            "coordination_push_reward", "grasp_reward",
            "push_path_pixels", "path_crosses"]

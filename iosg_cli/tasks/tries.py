@@ -68,17 +68,10 @@ def distinct_best(q: np.ndarray, n: int, min_distance_px: int, valid: np.ndarray
     return chosen
 
 
-def grasp_label(held_target: bool, truth: GroundTruth, action: Action) -> float:
-    """The grasp reward of a try: 1 held the target, 0.5 on the visible target, else 0."""
-    from iosg_cli.tasks.rewards import grasp_reward, visible_target
-
-    mask = visible_target(truth)
-    inside = 0 <= action.i < mask.shape[0] and 0 <= action.j < mask.shape[1] and bool(mask[action.i, action.j])
-    return float(grasp_reward(bool(held_target), inside))
-
-
 def try_grasp(sim, action: Action, depth: np.ndarray, truth: GroundTruth, source: str = "best") -> TryOutcome:
     """Execute a grasp in the simulator, undo it, and label it."""
+    from iosg_cli.tasks.rewards import grasp_label
+
     target = sim.target
     pos, theta, surface = sim.action_geometry(action, depth)
     with sim.lookahead():

@@ -174,8 +174,9 @@ def _rounds(trainer, executor, actors: int, alpha: float, max_iterations: int | 
         weights = weights_snapshot(trainer)
         if remote is not None:
             remote.drop_staged()                 # what a cut-short round staged and the learner never took
-        jobs = [ActorJob(trainer.config.to_dict(), trainer.seed, trainer.stage_index, trainer.stage_start,
-                         trainer.iteration, trainer.episode + a, a, actors, alpha,
+        sch = trainer.schedule
+        jobs = [ActorJob(trainer.config.to_dict(), trainer.seed, sch.stage_index, sch.stage_start, sch.iteration,
+                         trainer.episode + a, a, actors, alpha,
                          str(episode_scene(stage, trainer.episode + a).resolve()), weights,
                          None if remote is None else remote.handle)
                 for a in range(actors)]

@@ -164,3 +164,33 @@ def load_optimizer_state(optimizer: torch.optim.Optimizer, tensors: dict, scalar
             _, idx, name = key.split(".", 2)
             opt_state["state"].setdefault(int(idx), {})[name] = value
     optimizer.load_state_dict(opt_state)
+
+
+def read_rows(path: Path) -> list[dict]:
+    """The rows of a run's CSV file (log.csv, validation.csv) as dicts of strings; [] when there is none."""
+    import csv
+
+    if not Path(path).is_file():
+        return []
+    with open(path, newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def write_rows(path: Path, fields, rows: list[dict]) -> None:
+    """A run's CSV file written atomically: a header of ``fields``, then ``rows`` (other keys ignored)."""
+    import csv
+    import io
+
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(fields), extrasaction="ignore")
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_text(path, buf.getvalue())
+
+
+def truncate_rows(path: Path, fields, iteration: int) -> None:
+    """Drop the rows of a run's CSV file past ``iteration`` (an interrupted run's, after its last checkpoint)."""
+    rows = read_rows(path)
+    kept = [r for r in rows if int(r["iteration"]) <= iteration]
+    if len(kept) != len(rows):
+        write_rows(path, fields, kept)

@@ -207,8 +207,8 @@ class Collector:
         """Everything the learner needs from one motion: its transition (and priority, for actors), the
         labelled tries, a demonstration, coordinator samples and the log fields."""
         from iosg_cli.policy.coordinator import grasp_sample
-        from iosg_cli.tasks.rewards import label_reward
-        from iosg_cli.tasks.tries import grasp_label, scene_changed
+        from iosg_cli.tasks.rewards import grasp_label, label_reward
+        from iosg_cli.tasks.tries import scene_changed
 
         policy = self.policy
         d = policy.last

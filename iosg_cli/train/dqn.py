@@ -19,7 +19,6 @@ resumed run repeats exactly what an uninterrupted one does.
 from __future__ import annotations
 
 import csv
-import io
 import json
 import time
 from collections import deque
@@ -32,7 +31,7 @@ import numpy as np
 import torch
 
 from iosg_cli.errors import IosgError
-from iosg_cli.fileio import atomic_write_json, atomic_write_text
+from iosg_cli.fileio import atomic_write_json
 from iosg_cli.train.collector import StepData, run_episode
 from iosg_cli.train.dqn_config import DQNTrainConfig, StageConfig, episode_scene
 from iosg_cli.train import validation
@@ -119,14 +118,6 @@ class DQNTrainer:
     @property
     def stage(self) -> StageConfig:
         return self.schedule.stage
-
-    @property
-    def stage_index(self) -> int:
-        return self.schedule.stage_index
-
-    @property
-    def stage_start(self) -> int:
-        return self.schedule.stage_start
 
     @property
     def done(self) -> bool:
@@ -237,7 +228,7 @@ class DQNTrainer:
         if empty >= MAX_EMPTY_EPISODES:
             raise IosgError(f"{empty} episodes in a row ended before the first motion (the scene does not "
                             f"load validly, or starts solved)", source=scene_source,
-                            field=f"stages[{self.stage_index}].scene", fix="check the scene with "
+                            field=f"stages[{self.schedule.stage_index}].scene", fix="check the scene with "
                             "'iosg scenes render', or use another training scene")
         self.schedule.advance_at_episode_end()
         return empty
@@ -356,7 +347,7 @@ class DQNTrainer:
         tries = sum(int(r.get("tries") or 0) for r in rows)
         wall = self.wall_seconds()
         return {"iterations": self.iteration, "episodes": self.episode,
-                "stage": self.config.stages[min(self.stage_index, len(self.config.stages) - 1)].name,
+                "stage": self.config.stages[min(self.schedule.stage_index, len(self.config.stages) - 1)].name,
                 "finished": self.done, "grasps": len(grasps),
                 "target_grasp_rate_last_200": (float(np.mean([float(r["grasp_target"]) for r in last]))
                                                if last else None),
@@ -366,7 +357,7 @@ class DQNTrainer:
                 "labelled_tries_per_second": round(tries / wall, 3) if wall > 0 else None,
                 "actors": self.actors, "learner_updates": self.learner.updates,
                 "learner_seconds": round(self.learner_seconds, 3),   # actors: this session's learning time
-                "wall_hours": round(self.wall_seconds() / 3600.0, 3)}
+                "wall_hours": round(wall / 3600.0, 3)}
 
     def write_curves(self) -> Path:
         from iosg_cli.train.plots import dqn_curves
@@ -385,23 +376,16 @@ def _state_list(state: dict, key: str, folder: Path) -> list:
 
 
 def read_log(path: Path) -> list[dict]:
-    if not Path(path).is_file():
-        return []
-    with open(path, newline="") as handle:
-        return list(csv.DictReader(handle))
+    from iosg_cli.train.checkpoints import read_rows
+
+    return read_rows(path)
 
 
 def _truncate_log(path: Path, iteration: int) -> None:
     """Drop log rows past ``iteration`` (written by an interrupted run after its last checkpoint)."""
-    rows = read_log(path)
-    kept = [r for r in rows if int(r["iteration"]) <= iteration]
-    if len(kept) == len(rows):
-        return
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=LOG_FIELDS)
-    writer.writeheader()
-    writer.writerows(kept)
-    atomic_write_text(path, buf.getvalue())
+    from iosg_cli.train.checkpoints import truncate_rows
+
+    truncate_rows(path, LOG_FIELDS, iteration)
 
 
 RUN_MARKER = "iosg-run.json"

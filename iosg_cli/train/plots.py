@@ -17,11 +17,6 @@ VALIDATION_NAMES = {"grasp_auc": "grasp AUC", "top1_success": "top-1 success",
 STAGE_COLOUR = "0.45"
 
 
-def _smooth(values: np.ndarray, window: int) -> np.ndarray:
-    """Mean over the last ``window`` values at each point (fewer at the start)."""
-    return trailing_mean(values, window)
-
-
 def _legend(ax) -> None:
     """The legend to the right of the panel, where it never hides a curve."""
     if ax.get_legend_handles_labels()[0]:
@@ -48,14 +43,14 @@ def training_curve(history: list[dict], path: str | Path, size=(900, 500)) -> Pa
     else:
         if k > 1:
             ax.plot(steps, loss, color="tab:red", alpha=0.2, linewidth=0.8, label="loss, per step")
-        ax.plot(steps, _smooth(loss, k), color="tab:red", linewidth=1.8, label=f"loss, {mean_of}")
+        ax.plot(steps, trailing_mean(loss, k), color="tab:red", linewidth=1.8, label=f"loss, {mean_of}")
         keys = dict.fromkeys(key for r in history for key in r if key not in ("step", "loss", "val"))
         terms = [key for key in keys if any(np.isfinite(number(r.get(key))) for r in history)]
         for key, colour in zip(terms if len(terms) > 1 else [], ("tab:purple", "tab:orange", "tab:brown",
                                                                   "tab:pink", "tab:olive")):
             values = np.array([number(r.get(key)) for r in history])
             good = np.isfinite(values)
-            ax.plot(steps_all[good], _smooth(values[good], k), color=colour, linewidth=1.0, linestyle="--",
+            ax.plot(steps_all[good], trailing_mean(values[good], k), color=colour, linewidth=1.0, linestyle="--",
                     label=f"{key} term, {mean_of}")
     vals = [(number(r["step"]), number(r["val"])) for r in history if "val" in r and np.isfinite(number(r["val"]))]
     right = ax.twinx()
@@ -136,13 +131,13 @@ def dqn_curves(rows: list[dict], path: str | Path, window: int = 200, size=None,
     if grasps:
         g_it = np.array([number(r["iteration"]) for r in grasps])
         g_ok = np.array([float(number(r["grasp_target"]) > 0) for r in grasps])
-        ax.plot(g_it, _smooth(g_ok, window), color="tab:red", linewidth=1.8,
+        ax.plot(g_it, trailing_mean(g_ok, window), color="tab:red", linewidth=1.8,
                 label=f"target-grasp success,\nlast {window} grasps")
     coord = [r for r in grasps if np.isfinite(number(r.get("p_c")))]
     if coord:
         c_it = np.array([number(r["iteration"]) for r in coord])
         c_ok = np.array([float((number(r["p_c"]) >= 0.5) == (number(r["grasp_target"]) > 0)) for r in coord])
-        ax.plot(c_it, _smooth(c_ok, window), color="tab:green", linewidth=1.5,
+        ax.plot(c_it, trailing_mean(c_ok, window), color="tab:green", linewidth=1.5,
                 label=f"coordinator accuracy (p_c >= 0.5),\nlast {window} scored grasps")
     eps = np.array([number(r.get("epsilon")) for r in rows])
     if np.isfinite(eps).any():
@@ -162,7 +157,7 @@ def dqn_curves(rows: list[dict], path: str | Path, window: int = 200, size=None,
         if not good.any():
             continue
         name = LOSS_NAMES.get(key, key.replace("_", " "))
-        ax.plot(its[good], _smooth(values[good], LOSS_WINDOW), color=colour, linewidth=1.4,
+        ax.plot(its[good], trailing_mean(values[good], LOSS_WINDOW), color=colour, linewidth=1.4,
                 label=f"{name},\nmean of last {LOSS_WINDOW} logged")
         drawn.append(values[good])
     ax.set_title("losses", fontsize=9, loc="left")

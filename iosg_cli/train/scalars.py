@@ -28,13 +28,13 @@ def tensorboard_available() -> bool:
 
 
 def _finite(value) -> float | None:
-    if isinstance(value, (str, bytes, bytearray)) or value is None:
+    """A number's value if it is finite; None for text (a stage name, a CSV cell), NaN and infinities."""
+    from iosg_cli.charts import number
+
+    if isinstance(value, (str, bytes, bytearray)):
         return None
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        return None
-    return number if math.isfinite(number) else None
+    number_ = number(value)
+    return number_ if math.isfinite(number_) else None
 
 
 class ScalarLog:

@@ -8,13 +8,10 @@ appended to ``RUN/validation.csv`` and drawn in the curves.
 
 from __future__ import annotations
 
-import csv
-import io
 from pathlib import Path
 
 import torch
 
-from iosg_cli.fileio import atomic_write_text
 from iosg_cli.train.dqn_config import DQNTrainConfig, training_scene_file
 
 FIELDS = ("iteration", "grasp_auc", "top1_success", "top1_success_graspable", "top1_on_target", "states",
@@ -52,31 +49,22 @@ def validate(model, config: DQNTrainConfig, iteration: int) -> dict:
 
 
 def read_rows(run_dir: Path) -> list[dict]:
-    path = Path(run_dir) / "validation.csv"
-    if not path.is_file():
-        return []
-    with open(path, newline="") as handle:
-        return list(csv.DictReader(handle))
+    from iosg_cli.train.checkpoints import read_rows
 
-
-def write_rows(run_dir: Path, rows: list[dict]) -> None:
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=FIELDS, extrasaction="ignore")
-    writer.writeheader()
-    writer.writerows(rows)
-    atomic_write_text(Path(run_dir) / "validation.csv", buf.getvalue())
+    return read_rows(Path(run_dir) / "validation.csv")
 
 
 def append_row(run_dir: Path, row: dict) -> None:
-    write_rows(run_dir, [*read_rows(run_dir), row])
+    from iosg_cli.train.checkpoints import write_rows
+
+    write_rows(Path(run_dir) / "validation.csv", FIELDS, [*read_rows(run_dir), row])
 
 
 def truncate(run_dir: Path, iteration: int) -> None:
     """Drop rows past ``iteration`` (an interrupted run's, after its last checkpoint)."""
-    rows = read_rows(run_dir)
-    kept = [r for r in rows if int(r["iteration"]) <= iteration]
-    if len(kept) != len(rows):
-        write_rows(run_dir, kept)
+    from iosg_cli.train.checkpoints import truncate_rows
+
+    truncate_rows(Path(run_dir) / "validation.csv", FIELDS, iteration)
 
 
 def curve_rows(run_dir: Path) -> list[dict]:

@@ -9,12 +9,20 @@ import numpy as np
 import pytest
 import torch
 
-from iosg_cli.models.coordinator.features import best_q_index, estimated_target_mask, features_from_maps
-from iosg_cli.policy.coordinator import best_index
+from iosg_cli.models.coordinator.features import estimated_target_mask, features_from_maps
+from iosg_cli.policy.coordinator import best_index as best_q_index
 from iosg_cli.tasks.features import border_occupancy
 
 
 # ---------------------------------------------------------------- arg-max
+
+def best_index(q, valid=None):
+    """The plain definition: arg-max over full-size masked copies."""
+    values = np.where(np.isfinite(q), q, -np.inf)
+    if valid is not None and valid.any():
+        values = np.where(valid if valid.ndim == 3 else valid[None], values, -np.inf)
+    return tuple(int(v) for v in np.unravel_index(int(np.argmax(values)), q.shape))
+
 
 @pytest.mark.parametrize("seed", range(40))
 def test_best_q_index_is_best_index(seed):

@@ -130,10 +130,10 @@ def test_the_margin_loss_is_zero_only_when_the_demonstration_leads_by_the_margin
     demo = [{"state": _state(marker=(16, 16)), "action": np.array([1, 0, 16, 16])}]
     opt = torch.optim.Adam(model.parameters(), lr=3e-3)
     cfg = DQNUpdateConfig()
-    start = float(margin_loss(model, demo, margin=0.2))
+    start = float(margin_loss(model, demo, margin=0.2).detach())
     for _ in range(200):
         learning_step(model, _model(), opt, cfg, demos=demo, margin=0.2)
-    end = float(margin_loss(model, demo, margin=0.2))
+    end = float(margin_loss(model, demo, margin=0.2).detach())
     assert start > 0.2 and end < 0.1 * start
     with torch.no_grad():
         q_push, q_grasp = model(_state_tensor_batch(demo))

@@ -43,42 +43,6 @@ def grasp_crop(depth_hm: np.ndarray, i: int, j: int, theta: float, radius: int =
                           borderMode=cv2.BORDER_CONSTANT, borderValue=0.0).astype(np.float32)
 
 
-def best_q_index(q: np.ndarray, valid: np.ndarray | None = None) -> tuple[int, int, int]:
-    """(r, i, j) of the largest finite value of a (K, H, W) Q-map, only where ``valid`` ((H, W) or (K, H, W))
-    if that leaves any pixel: the same index as ``policy.coordinator.best_index``, without its full-size copies.
-
-    One arg-max over the candidates (the valid pixels of every rotation, in (r, i, j) order, so ties go to the
-    first index as there); NaN or inf among them (NumPy's arg-max would pick a NaN) or no finite candidate falls
-    back to the masked copies.
-    """
-    q = np.asarray(q)
-    if q.ndim != 3:
-        raise ValueError(f"Q-map must have shape (K, H, W), got {q.shape}")
-    k, h, w = q.shape
-    if valid is not None and valid.any():
-        if valid.ndim == 2:
-            pixels = np.flatnonzero(valid)
-            candidates = q.reshape(k, h * w)[:, pixels]
-            flat = int(np.argmax(candidates))
-            if np.isfinite(candidates.flat[flat]):
-                r, t = divmod(flat, pixels.size)
-                return (r, *map(int, divmod(int(pixels[t]), w)))
-        else:
-            cells = np.flatnonzero(valid)
-            candidates = q.reshape(-1)[cells]
-            flat = int(np.argmax(candidates))
-            if np.isfinite(candidates[flat]):
-                return tuple(int(v) for v in np.unravel_index(int(cells[flat]), q.shape))
-    else:
-        flat = int(np.argmax(q))
-        if np.isfinite(q.flat[flat]):
-            return tuple(int(v) for v in np.unravel_index(flat, q.shape))
-    values = np.where(np.isfinite(q), q, -np.inf)          # NaN or inf among the candidates: mask them
-    if valid is not None and valid.any():
-        values = np.where(valid if valid.ndim == 3 else valid[None], values, -np.inf)
-    return tuple(int(v) for v in np.unravel_index(int(np.argmax(values)), q.shape))
-
-
 def coordinator_features(q_g: float, q_p: float, r_b: float, n_b: float, c_g: float) -> np.ndarray:
     """The five domain features in the model's order (q_g, q_p, r_b, n_b, c_g) as float32 (5,)."""
     values = np.array([q_g, q_p, r_b, n_b, c_g], dtype=np.float32)
@@ -127,16 +91,13 @@ def estimated_target_mask(similarity: np.ndarray, threshold: float = 0.5) -> np.
     return out
 
 
-BORDER_WIDTH_PX = 10     # GTI's border ring around the target mask (r_b, n_b)
-
-
 def features_from_maps(q_g: float, q_p: float, similarity: np.ndarray, depth_hm: np.ndarray, c_g: int,
                        threshold: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
     """(features (5,), estimated target mask): r_b, n_b from the border ring of the mask estimated from S."""
-    from iosg_cli.tasks.features import border_occupancy   # imported here: iosg_cli.tasks pulls in the scene package
+    from iosg_cli.tasks.features import BORDER_RING_PX, border_occupancy   # here: iosg_cli.tasks pulls in the scene package
 
     mask = estimated_target_mask(similarity, threshold)
     depth_hm = np.asarray(depth_hm)
-    box = _window(mask, BORDER_WIDTH_PX)          # the ring lies within the mask's box grown by its width
-    r_b, n_b = (0.0, 0.0) if box is None else border_occupancy(mask[box], depth_hm[box], BORDER_WIDTH_PX)
+    box = _window(mask, BORDER_RING_PX)           # the ring lies within the mask's box grown by its width
+    r_b, n_b = (0.0, 0.0) if box is None else border_occupancy(mask[box], depth_hm[box], BORDER_RING_PX)
     return coordinator_features(q_g, q_p, r_b, n_b, c_g), mask
