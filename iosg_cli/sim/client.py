@@ -58,6 +58,18 @@ def _silenced_stdout():
             os.close(copy)
 
 
+def fast_call(client, name: str):
+    """``client.<name>`` bound once: BulletClient wraps every call anew (a few microseconds each), which counts
+    in loops that query every object at every step. Falls back to the attribute for other clients."""
+    import functools
+
+    cid = getattr(client, "_client", None)
+    module = sys.modules.get("pybullet")
+    if cid is None or module is None or not hasattr(module, name):
+        return getattr(client, name)
+    return functools.partial(getattr(module, name), physicsClientId=cid)
+
+
 def direct_client():
     """A new pybullet client in DIRECT mode (no GUI, no output)."""
     with _silenced_stdout():

@@ -19,7 +19,7 @@ from iosg_cli import geometry
 from iosg_cli.env import LOST, Anomaly, LoadReport, MotionOutcome, StepResult
 from iosg_cli.scene.schema import ObjectSpec, Scene
 from iosg_cli.sim.camera import CameraSpec, render
-from iosg_cli.sim.client import direct_client, pybullet_module
+from iosg_cli.sim.client import direct_client, fast_call, pybullet_module
 from iosg_cli.sim.gripper import Gripper, HandConfig
 from iosg_cli.sim.meshes import default_cache_dir
 from iosg_cli.sim.objects import COLLISION_MARGIN, SimObject, spawn
@@ -30,6 +30,8 @@ from iosg_cli.types import Action, GroundTruth, Observation, Primitive, Referenc
 pb = pybullet_module()
 
 TARGET_RAY_GROUP = 2   # collision-filter bit that only the target carries (for footprint rays)
+LOAD_CHECK = 12        # steps between at-rest checks while a scene loads (its settle, unchanged by ``settle_check``)
+DEFAULT_RESIDUAL = 1e-7  # pybullet's solverResidualThreshold
 
 
 @dataclass(frozen=True)
@@ -38,11 +40,31 @@ class SimConfig:
     solver_iterations: int = 60
     settle_time: float = 1.5          # seconds at most to let objects come to rest
     rest_speed: float = 0.01          # m/s below which an object is at rest
+    settle_check: int = 4             # steps between the at-rest checks of a settle after a motion (12: as before)
+    # The solver's convergence threshold during motions (pybullet's solverResidualThreshold: the iterations stop
+    # once no constraint row's velocity changes by more than its square root, 5.5 mm/s, in an iteration; 1e-7
+    # by default, kept while a scene loads): resting contacts then take a few of the 60 iterations. Push and
+    # grasp outcomes with it differ from the default's no more than a push moved by 0.2 mm does
+    # (benchmarks/bench_motion.py --compare). None: the default throughout.
+    motion_residual: float | None = 3e-5
+    release_always: bool = False      # open the fingers after every motion (True), or only if they touch something
+    bullet_save_state: bool = False   # lookahead saves and restores with pybullet's saveState (True, as before)
     table_color: tuple[float, float, float] = (0.33, 0.33, 0.35)
     hand: HandConfig = field(default_factory=HandConfig)
     primitives: PrimitiveConfig = field(default_factory=PrimitiveConfig)
     settle: SettleConfig = field(default_factory=SettleConfig)
     cache_dir: str | None = None
+
+    @classmethod
+    def legacy(cls, **changes) -> "SimConfig":
+        """Motions as they were before the steps that change nothing were skipped: descents from the free
+        height, pushes lifting back to it, fingers closing for the whole close time, empty-handed grasps lifting
+        all the way, the solver iterating to
+        Bullet's default convergence, the fingers opened after every motion, settles checked every 12 steps,
+        lookahead undone by pybullet's saveState (benchmarks/bench_motion.py compares them with these)."""
+        prims = PrimitiveConfig(approach_buffer=None, release_gap=None, close_until_still=False, free_lift=None)
+        return cls(**{"settle_check": 12, "release_always": True, "motion_residual": None, "bullet_save_state": True,
+                      "primitives": prims, **changes})
 
 
 class TabletopEnv:
@@ -66,6 +88,7 @@ class TabletopEnv:
         self._last: Observation | None = None           # the last observation (step acts on its heightmap)
         self._last_truth: GroundTruth | None = None     # its ground truth (computed when asked for)
         self._last_seg: np.ndarray | None = None        # its camera-image body ids
+        self._in_motion = False                         # between ``begin_motion`` and ``end_motion``
 
     # ------------------------------------------------------------ lifecycle
     def close(self) -> None:
@@ -97,6 +120,7 @@ class TabletopEnv:
         self.gripper = Gripper(p, cfg.hand, self.cache_dir)
         self.mover = Mover(p, self.gripper, cfg.time_step, cfg.primitives)
         self.objects, self.removed = {}, {}
+        self._in_motion = False
 
     def reset(self, scene: Scene, seed: int | np.random.Generator | None = None) -> Observation:
         """Load ``scene`` (per-trial noise from ``seed``) and observe it; ``load_report`` says how it went."""
@@ -123,7 +147,7 @@ class TabletopEnv:
             for spec in sample_objects(scene.generator, scene.workspace, rng):
                 self.add_object(spec, spec.position, self.p.getQuaternionFromEuler(spec.orientation))
                 self._separate(report)
-                self.settle(0.4)
+                self.settle(0.4, LOAD_CHECK)
                 report.n_objects += 1
         elif specs:
             for spec in specs:
@@ -135,13 +159,13 @@ class TabletopEnv:
                 starts[obj.body] = (obj.name, np.array(self.p.getBasePositionAndOrientation(obj.body)[0]))
             report.n_objects = len(specs)
             self._separate(report)
-            self.settle()
+            self.settle(every=LOAD_CHECK)
         moved: dict[int, np.ndarray] = {}
         self._track_moves(starts, moved)
         lost = self.check_objects()
         if any(a.invalidates for a in lost) or not self._at_rest():
             report.resettled += 1
-            self.settle(self.config.settle_time * 2)
+            self.settle(self.config.settle_time * 2, LOAD_CHECK)
             self._track_moves(starts, moved)
             lost += self.check_objects()
             if not self._at_rest():
@@ -222,17 +246,33 @@ class TabletopEnv:
         return obj
 
     # ------------------------------------------------------------ physics helpers
-    def settle(self, max_time: float | None = None) -> int:
-        """Step until every object is at rest (or the time is up); returns the steps taken."""
+    def settle(self, max_time: float | None = None, every: int | None = None) -> int:
+        """Step until every object is at rest (or the time is up), checking every ``every`` steps (default
+        ``settle_check``) after the first 24; returns the steps taken."""
         limit = int((max_time or self.config.settle_time) / self.config.time_step)
+        every = max(1, int(every or self.config.settle_check))
         steps = 0
         while steps < limit:
-            for _ in range(12):
+            for _ in range(every):
                 self.p.stepSimulation()
-            steps += 12
+            steps += every
             if steps >= 24 and self._at_rest():
                 break
         return steps
+
+    # ------------------------------------------------------------ motions: how exactly each step is solved
+    def begin_motion(self) -> None:
+        """From here until ``end_motion`` (``perform`` and ``lookahead`` call it) the solver stops iterating once
+        converged to ``SimConfig.motion_residual``."""
+        if self.config.motion_residual is not None:
+            self.p.setPhysicsEngineParameter(solverResidualThreshold=self.config.motion_residual)
+        self._in_motion = True
+
+    def end_motion(self) -> None:
+        """Bullet's default convergence again (as while a scene loads)."""
+        if self._in_motion and self.config.motion_residual is not None:
+            self.p.setPhysicsEngineParameter(solverResidualThreshold=DEFAULT_RESIDUAL)
+        self._in_motion = False
 
     def _at_rest(self) -> bool:
         for body in self.objects:
@@ -349,11 +389,17 @@ class TabletopEnv:
         if held is not None:
             result.grasped, result.grasped_target = held.name, held.is_target
             self.remove(outcome.held_body)
-        self.mover.set_opening(self.config.hand.max_opening, 0.05)
+        if self.config.release_always or self._hand_touches():    # release what the fingers still touch
+            self.mover.set_opening(self.config.hand.max_opening, 0.05)
         self.mover.go_home()
         self.settle()
+        self.end_motion()
         result.anomalies = self.check_objects()
         return result
+
+    def _hand_touches(self) -> bool:
+        self.p.performCollisionDetection()
+        return any(self.p.getContactPoints(bodyA=self.gripper.body, bodyB=body) for body in self.objects)
 
     def action_geometry(self, action: Action, depth_hm: np.ndarray) -> tuple[np.ndarray, float, float]:
         """(position, theta, local surface height) of an action on a heightmap."""
@@ -367,8 +413,9 @@ class TabletopEnv:
 
         Simulator-internal: the outcome names pybullet bodies (``held_body``); ``step`` returns plain data."""
         top = self.clutter_top() if top is None else top
+        self.begin_motion()
         if primitive == Primitive.PUSH:
-            return push(self.mover, position, theta, surface, top)
+            return push(self.mover, position, theta, surface, top, list(self.objects))
         return grasp(self.mover, position, theta, surface, list(self.objects), top)
 
     def clutter_top(self) -> float | None:
@@ -378,18 +425,60 @@ class TabletopEnv:
 
     @contextmanager
     def lookahead(self):
-        """Try things and undo them: the physics state is restored on exit."""
-        state = self.p.saveState()
+        """Try things and undo them: the physics state is restored on exit.
+
+        The state is every body's pose and velocity and every joint's position and velocity (``physics_state``):
+        what pybullet's ``saveState`` restores too, for a fiftieth of its cost. Neither restores Bullet's contact
+        caches, so a try leaves no trace in the scene but may in how the next contacts start."""
+        bullet = self.config.bullet_save_state
+        state = self.p.saveState() if bullet else self.physics_state()
         saved = (self.mover.pos.copy(), self.mover.yaw, self.mover.opening)
         last = (self._last, self._last_seg, self._last_truth)
+        in_motion = self._in_motion
         try:
             yield self
         finally:
             self._last, self._last_seg, self._last_truth = last
-            self.p.restoreState(stateId=state)
-            self.p.removeState(state)
+            if bullet:
+                self.p.restoreState(stateId=state)
+                self.p.removeState(state)
+            else:
+                self.restore_physics_state(state)
+            if in_motion:
+                self.begin_motion()
+            else:
+                self.end_motion()
             self.mover.pos, self.mover.yaw, self.mover.opening = saved
             self.mover.go_home()
+
+    def physics_state(self) -> dict:
+        """Every body's base pose and velocity and its joints' positions and velocities."""
+        p = self.p
+        pose, velocity = fast_call(p, "getBasePositionAndOrientation"), fast_call(p, "getBaseVelocity")
+        joints = fast_call(p, "getJointStates")
+        state = {}
+        for k in range(p.getNumBodies()):
+            body = p.getBodyUniqueId(k)
+            n = p.getNumJoints(body)
+            state[body] = (pose(body), velocity(body), [s[:2] for s in joints(body, range(n))] if n else [])
+        return state
+
+    def restore_physics_state(self, state: dict) -> None:
+        """Put every body back as ``physics_state`` found it (the same bodies must exist)."""
+        p = self.p
+        bodies = {p.getBodyUniqueId(k) for k in range(p.getNumBodies())}
+        if bodies != set(state):
+            from iosg_cli.errors import SimulationError
+
+            raise SimulationError("bodies were added or removed inside a lookahead: its state cannot be restored",
+                                  fix="add or remove bodies outside TabletopEnv.lookahead")
+        set_pose, set_velocity = fast_call(p, "resetBasePositionAndOrientation"), fast_call(p, "resetBaseVelocity")
+        set_joint = fast_call(p, "resetJointState")
+        for body, ((pos, orn), (lin, ang), joints) in state.items():
+            set_pose(body, pos, orn)
+            set_velocity(body, lin, ang)
+            for j, (q, v) in enumerate(joints):
+                set_joint(body, j, q, v)
 
     def visible_target_pixels(self) -> int:
         """Heightmap pixels where the camera sees the target."""

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from iosg_cli.fileio import atomic_write_text
+from iosg_cli.sim.client import fast_call
 
 
 @dataclass(frozen=True)
@@ -87,12 +88,48 @@ def hand_urdf_file(cfg: HandConfig, cache_dir: Path) -> Path:
     return path
 
 
+_DESCENT_RESPONSE: dict[tuple, np.ndarray] = {}
+
+
+def descent_response(cfg: HandConfig, time_step: float, cache_dir: Path, steps: int = 80) -> np.ndarray:
+    """(steps, 2): how far the z joint lags behind its command and how fast it moves after each of the first
+    ``steps`` steps of a descent from rest commanded 1 m lower every step; the last row is the steady state.
+
+    Simulated once (per hand and time step) with the hand alone: touching nothing, its motion does not depend on
+    the scene, and it is linear in the commanded speed (and independent of the solver settings and of the
+    fingers), so a descent commanded ``d`` lower per step is at ``d`` times these after k steps.
+    """
+    key = (cfg, float(time_step))
+    if key not in _DESCENT_RESPONSE:
+        from iosg_cli.sim.client import direct_client
+
+        client = direct_client()
+        try:
+            client.setGravity(0, 0, -9.81)
+            client.setPhysicsEngineParameter(fixedTimeStep=time_step)
+            hand = Gripper(client, cfg, cache_dir)
+            delta, top = 0.001, 1.0
+            hand.teleport([0.0, 0.0, top], 0.0, cfg.max_opening)
+            rows = []
+            for k in range(1, steps + 1):
+                command = top - delta * k
+                hand.hold([0.0, 0.0, command], 0.0, cfg.max_opening)
+                client.stepSimulation()
+                z, v = client.getJointState(hand.body, JOINT_Z)[:2]
+                rows.append(((z - command) / delta, v / delta))
+        finally:
+            client.disconnect()
+        _DESCENT_RESPONSE[key] = np.array(rows)
+    return _DESCENT_RESPONSE[key]
+
+
 class Gripper:
     """Joint-level control of the floating hand in one pybullet client."""
 
     def __init__(self, client, cfg: HandConfig, cache_dir: Path):
         self.p = client
         self.cfg = cfg
+        self.cache_dir = Path(cache_dir)
         self.body = client.loadURDF(str(hand_urdf_file(cfg, cache_dir)), useFixedBase=True,
                                     flags=client.URDF_USE_SELF_COLLISION_EXCLUDE_ALL_PARENTS)
         for link in (FINGER_L, FINGER_R):
@@ -100,18 +137,55 @@ class Gripper:
                                   spinningFriction=0.002, frictionAnchor=True)
         for link in range(-1, 6):
             client.changeDynamics(self.body, link, linearDamping=0.0, angularDamping=0.0)
+        # called at every step of a motion
+        self._motors, self._states = fast_call(client, "setJointMotorControlArray"), fast_call(client, "getJointStates")
+        self._position_control = client.POSITION_CONTROL
         self.teleport(HOME, 0.0, cfg.max_opening)
 
     # ------------------------------------------------------------ state
     def tcp(self) -> np.ndarray:
-        states = self.p.getJointStates(self.body, [JOINT_X, JOINT_Y, JOINT_Z])
+        states = self._states(self.body, [JOINT_X, JOINT_Y, JOINT_Z])
         return np.array([s[0] for s in states])
 
     def opening(self) -> float:
-        return float(sum(s[0] for s in self.p.getJointStates(self.body, [FINGER_L, FINGER_R])))
+        return float(sum(s[0] for s in self._states(self.body, [FINGER_L, FINGER_R])))
 
     def finger_links(self) -> tuple[int, int]:
         return FINGER_L, FINGER_R
+
+    def underside(self, yaw: float, opening: float, spacing: float = 0.0075) -> np.ndarray:
+        """Points (n, 3) on the downward faces of the palm and fingers, relative to the TCP, at ``yaw`` and
+        ``opening``, at most ``spacing`` apart: where rays cast down find what the hand would come down on."""
+        cfg = self.cfg
+        px, py, _ = cfg.palm_size
+        ft, fw, fl = cfg.finger_thickness, cfg.finger_width, cfg.finger_length
+
+        def grid(x0, x1, y0, y1, z):
+            xs = np.linspace(x0, x1, max(2, int(np.ceil((x1 - x0) / spacing)) + 1))
+            ys = np.linspace(y0, y1, max(2, int(np.ceil((y1 - y0) / spacing)) + 1))
+            gx, gy = np.meshgrid(xs, ys)
+            return np.column_stack([gx.ravel(), gy.ravel(), np.full(gx.size, z)])
+
+        half = opening / 2
+        pts = np.concatenate([grid(-px / 2, px / 2, -py / 2, py / 2, fl),
+                              grid(-half - ft, -half, -fw / 2, fw / 2, 0.0),
+                              grid(half, half + ft, -fw / 2, fw / 2, 0.0)])
+        c, s = np.cos(yaw), np.sin(yaw)
+        return np.column_stack([c * pts[:, 0] - s * pts[:, 1], s * pts[:, 0] + c * pts[:, 1], pts[:, 2]])
+
+    def fingers_still(self, speed: float = 0.002, object_speed: float = 0.005, object_spin: float = 0.2,
+                      closed: float = 0.001) -> bool:
+        """The fingers are closed to ``closed`` (m) or move slower than ``speed`` (m/s), and every object they
+        touch is (nearly) at rest."""
+        states = self._states(self.body, [FINGER_L, FINGER_R])
+        if sum(s[0] for s in states) > closed and any(abs(s[1]) > speed for s in states):
+            return False
+        touched = {c[2] for link in (FINGER_L, FINGER_R) for c in self.p.getContactPoints(bodyA=self.body, linkIndexA=link)}
+        for body in touched - {self.body}:
+            lin, ang = self.p.getBaseVelocity(body)
+            if np.linalg.norm(lin) > object_speed or np.linalg.norm(ang) > object_spin:
+                return False
+        return True
 
     # ------------------------------------------------------------ commands
     def teleport(self, pos, yaw: float, opening: float) -> None:
@@ -121,17 +195,25 @@ class Gripper:
             self.p.resetJointState(self.body, joint, value, 0.0)
         self.hold(pos, yaw, opening)
 
+    def descending(self, pos, yaw: float, opening: float, delta: float, steps: int, time_step: float) -> None:
+        """Place the hand as a descent from rest commanded ``delta`` (m) lower every step is after ``steps``
+        steps through free space, ``pos`` being its command then (``descent_response``)."""
+        self.teleport(pos, yaw, opening)
+        response = descent_response(self.cfg, time_step, self.cache_dir)
+        lag, velocity = response[min(steps, len(response)) - 1] * delta
+        self.p.resetJointState(self.body, JOINT_Z, pos[2] + lag, velocity)
+
     def hold(self, pos, yaw: float, opening: float | None = None, finger_force: float | None = None) -> None:
         """Command joint targets for the next simulation step."""
         cfg = self.cfg
-        self.p.setJointMotorControlArray(
-            self.body, [JOINT_X, JOINT_Y, JOINT_Z, JOINT_YAW], self.p.POSITION_CONTROL,
+        self._motors(
+            self.body, [JOINT_X, JOINT_Y, JOINT_Z, JOINT_YAW], self._position_control,
             targetPositions=[pos[0], pos[1], pos[2], yaw],
             forces=[cfg.base_force, cfg.base_force, cfg.lift_force, cfg.yaw_force],
             positionGains=[0.3] * 4, velocityGains=[1.0] * 4)
         if opening is not None:
             force = cfg.finger_force if finger_force is None else finger_force
-            self.p.setJointMotorControlArray(
-                self.body, [FINGER_L, FINGER_R], self.p.POSITION_CONTROL,
+            self._motors(
+                self.body, [FINGER_L, FINGER_R], self._position_control,
                 targetPositions=[opening / 2, opening / 2], forces=[force, force],
                 positionGains=[0.2, 0.2], velocityGains=[1.0, 1.0])

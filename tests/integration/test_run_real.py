@@ -431,9 +431,10 @@ def test_tool_offset_and_yaw_offset_reach_the_same_place(tmp_path):
     assert abs((b["command"]["yaw"] - a["command"]["yaw"] - 0.5 + np.pi) % (2 * np.pi) - np.pi) < 1e-9
     assert a["reply"]["held"] == b["reply"]["held"] and a["reply"]["detail"]["sim_steps"] == b["reply"]["detail"][
         "sim_steps"]
-    # the same motion; contacts may still differ by rounding (1e-17 m), so compare the scenes after it loosely
+    # the same motion; contacts may still differ by rounding (1e-17 m), and a knocked object amplifies that (with
+    # the motions' solver tolerance as a 0.2 mm nudge would): compare the scenes after it loosely
     after_a, after_b = np.load(plain / "frames" / "000001_depth.npy"), np.load(shifted / "frames" / "000001_depth.npy")
-    assert (np.abs(after_a - after_b) > 0.002).mean() < 0.01
+    assert (np.abs(after_a - after_b) > 0.002).mean() < 0.02
 
 
 def test_home_and_drop_poses_end_every_command_and_a_wrong_object_is_put_down(tmp_path):
