@@ -88,9 +88,6 @@ def hand_urdf_file(cfg: HandConfig, cache_dir: Path) -> Path:
     return path
 
 
-_DESCENT_RESPONSE: dict[tuple, np.ndarray] = {}
-
-
 def descent_response(cfg: HandConfig, time_step: float, cache_dir: Path, steps: int = 80) -> np.ndarray:
     """(steps, 2): how far the z joint lags behind its command and how fast it moves after each of the first
     ``steps`` steps of a descent from rest commanded 1 m lower every step; the last row is the steady state.
@@ -99,28 +96,25 @@ def descent_response(cfg: HandConfig, time_step: float, cache_dir: Path, steps: 
     the scene, and it is linear in the commanded speed (and independent of the solver settings and of the
     fingers), so a descent commanded ``d`` lower per step is at ``d`` times these after k steps.
     """
-    key = (cfg, float(time_step))
-    if key not in _DESCENT_RESPONSE:
-        from iosg_cli.sim.client import direct_client
+    from iosg_cli.sim.client import direct_client
 
-        client = direct_client()
-        try:
-            client.setGravity(0, 0, -9.81)
-            client.setPhysicsEngineParameter(fixedTimeStep=time_step)
-            hand = Gripper(client, cfg, cache_dir)
-            delta, top = 0.001, 1.0
-            hand.teleport([0.0, 0.0, top], 0.0, cfg.max_opening)
-            rows = []
-            for k in range(1, steps + 1):
-                command = top - delta * k
-                hand.hold([0.0, 0.0, command], 0.0, cfg.max_opening)
-                client.stepSimulation()
-                z, v = client.getJointState(hand.body, JOINT_Z)[:2]
-                rows.append(((z - command) / delta, v / delta))
-        finally:
-            client.disconnect()
-        _DESCENT_RESPONSE[key] = np.array(rows)
-    return _DESCENT_RESPONSE[key]
+    client = direct_client()
+    try:
+        client.setGravity(0, 0, -9.81)
+        client.setPhysicsEngineParameter(fixedTimeStep=time_step)
+        hand = Gripper(client, cfg, cache_dir)
+        delta, top = 0.001, 1.0
+        hand.teleport([0.0, 0.0, top], 0.0, cfg.max_opening)
+        rows = []
+        for k in range(1, steps + 1):
+            command = top - delta * k
+            hand.hold([0.0, 0.0, command], 0.0, cfg.max_opening)
+            client.stepSimulation()
+            z, v = client.getJointState(hand.body, JOINT_Z)[:2]
+            rows.append(((z - command) / delta, v / delta))
+    finally:
+        client.disconnect()
+    return np.array(rows)
 
 
 class Gripper:
@@ -130,6 +124,7 @@ class Gripper:
         self.p = client
         self.cfg = cfg
         self.cache_dir = Path(cache_dir)
+        self._descent: tuple[float, np.ndarray] | None = None     # (time step, descent_response)
         self.body = client.loadURDF(str(hand_urdf_file(cfg, cache_dir)), useFixedBase=True,
                                     flags=client.URDF_USE_SELF_COLLISION_EXCLUDE_ALL_PARENTS)
         for link in (FINGER_L, FINGER_R):
@@ -199,7 +194,9 @@ class Gripper:
         """Place the hand as a descent from rest commanded ``delta`` (m) lower every step is after ``steps``
         steps through free space, ``pos`` being its command then (``descent_response``)."""
         self.teleport(pos, yaw, opening)
-        response = descent_response(self.cfg, time_step, self.cache_dir)
+        if self._descent is None or self._descent[0] != time_step:     # simulated once per hand
+            self._descent = (time_step, descent_response(self.cfg, time_step, self.cache_dir))
+        response = self._descent[1]
         lag, velocity = response[min(steps, len(response)) - 1] * delta
         self.p.resetJointState(self.body, JOINT_Z, pos[2] + lag, velocity)
 
