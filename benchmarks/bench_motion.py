@@ -12,20 +12,20 @@ candidates on the shipped training scenes (generated drops, fixed seeds) and coo
 
 Every number is the process's CPU time (``time.process_time``: other work on the shared cores
 counts less than in wall time), with the median over the tries of a kind. Each run is kept in the
-JSON under its ``--label``, with the machine and load, so a "before" run on the old code and an
-"after" run on the new one can be compared; when both are there the speedups (ratio of medians per
+JSON under its ``--label``, with the machine and load, so runs of two versions of the simulator code
+(labels "before" and "after") can be compared; when both are there the speedups (ratio of medians per
 kind) are printed and stored. Besides the times, a run records what the tries did (grasps that
 held the target, how far pushes moved things), so a faster simulator can be checked for
 unchanged outcomes, and ``--breakdown`` gives the simulation steps per phase of each motion and
 the cost of one step at rest against objects, contacts and solver settings.
 
 On a shared machine, runs at different times see different loads. ``--compare`` therefore also
-runs the motions as they were (``SimConfig.legacy()``: full descents, lifts and closes, Bullet's
-default solver convergence, settles checked every 12 steps) and as they are now on the
+runs the motions with every step simulated (``SimConfig.every_step()``: full descents, lifts and closes, Bullet's
+default solver convergence, settles checked every 12 steps) and with the defaults on the
 same scene states in one process, try by try in turn (``--repeats`` times each), and reports the
 median of the per-try time ratios, with how far the outcomes differ: grasps that held the target
 in one and not the other, and the largest difference in where any object ended after a push.
-The same differences between the old motions and the old motions shifted by 0.2 mm (``noise``)
+The same differences between the every-step motions and the same motions shifted by 0.2 mm (``noise``)
 say how large a difference chaos alone makes.
 """
 
@@ -311,11 +311,11 @@ def _final_gap(a: dict, b: dict) -> float:
 
 
 def interleaved(quick: bool, pushes: int, grasps: int, repeats: int, shift: float = 0.0002) -> dict:
-    """Old motions (``SimConfig.legacy()``) and new ones (``SimConfig()``) on the same scene states, try by
+    """Old motions (``SimConfig.every_step()``) and new ones (``SimConfig()``) on the same scene states, try by
     try in turn; the old ones shifted by ``shift`` (m, along x) give the outcome differences of chaos alone."""
     from iosg_cli.sim.env import SimConfig
 
-    configs = {"old": SimConfig.legacy(), "new": SimConfig()}
+    configs = {"old": SimConfig.every_step(), "new": SimConfig()}
     rows = []
     for group, file, seed in scene_states(quick):
         scene = load_scene(file)
@@ -435,16 +435,16 @@ def print_table(summary: dict, speedups: dict) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--label", default="after", help="name of this run in the JSON (before: the old code)")
+    ap.add_argument("--label", default="after", help="name of this run in the JSON (e.g. before / after a change)")
     ap.add_argument("--out", default="benchmarks/results/motion.json")
     ap.add_argument("--pushes", type=int, default=6, help="push tries per scene state")
     ap.add_argument("--grasps", type=int, default=4, help="grasp tries per scene state")
     ap.add_argument("--quick", action="store_true", help="fewer scene states")
     ap.add_argument("--breakdown", action="store_true", help="also steps per phase and the cost of a step at rest")
     ap.add_argument("--compare", action="store_true",
-                    help="old (SimConfig.legacy()) and new motions interleaved in this process, instead of a run")
+                    help="every-step (SimConfig.every_step()) and default motions interleaved in this process, instead of a run")
     ap.add_argument("--repeats", type=int, default=2, help="with --compare: timings per try and configuration")
-    ap.add_argument("--legacy", action="store_true", help="run with SimConfig.legacy() (the motions as they were)")
+    ap.add_argument("--every-step", action="store_true", help="run with SimConfig.every_step() (every step of a motion simulated)")
     args = ap.parse_args()
     out = Path(args.out)
     report = json.loads(out.read_text()) if out.exists() else {}
@@ -457,12 +457,12 @@ def main() -> None:
         return
     t0 = time.perf_counter()
     config = None
-    if args.legacy:
+    if args.every_step:
         from iosg_cli.sim.env import SimConfig
 
-        config = SimConfig.legacy()
+        config = SimConfig.every_step()
     run_report = {"machine": machine(), "quick": args.quick, "pushes": args.pushes, "grasps": args.grasps,
-                  "config": "legacy" if args.legacy else "default", **run(args.quick, args.pushes, args.grasps, config)}
+                  "config": "every-step" if args.every_step else "default", **run(args.quick, args.pushes, args.grasps, config)}
     if args.breakdown:
         run_report["breakdown"] = breakdown(scene_states(True), args.pushes, args.grasps)
         run_report["step_cost"] = step_cost(scene_states(True))

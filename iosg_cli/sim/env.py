@@ -40,15 +40,20 @@ class SimConfig:
     solver_iterations: int = 60
     settle_time: float = 1.5          # seconds at most to let objects come to rest
     rest_speed: float = 0.01          # m/s below which an object is at rest
-    settle_check: int = 4             # steps between the at-rest checks of a settle after a motion (12: as before)
+    settle_check: int = 4             # steps between the at-rest checks of a settle after a motion
     # The solver's convergence threshold during motions (pybullet's solverResidualThreshold: the iterations stop
     # once no constraint row's velocity changes by more than its square root, 5.5 mm/s, in an iteration; 1e-7
-    # by default, kept while a scene loads): resting contacts then take a few of the 60 iterations. Push and
-    # grasp outcomes with it differ from the default's no more than a push moved by 0.2 mm does
-    # (benchmarks/bench_motion.py --compare). None: the default throughout.
+    # by default, kept while a scene loads): resting contacts then take a few of the 60 iterations. Whether a
+    # grasp holds the target changed in 1 of 45 tries against Bullet's default convergence, as often as when
+    # the grasp moved by 0.2 mm; where pushed objects end changes by about as much as a push moved by 0.2 mm
+    # changes it (benchmarks/bench_motion.py --compare). None: the default throughout.
     motion_residual: float | None = 3e-5
     release_always: bool = False      # open the fingers after every motion (True), or only if they touch something
-    bullet_save_state: bool = False   # lookahead saves and restores with pybullet's saveState (True, as before)
+    # lookahead undoes a try with pybullet's saveState / restoreState (True: contact caches included, so a
+    # try leaves no trace at all; 6.5 ms a try with 14 objects), or by resetting every pose and velocity
+    # (False: 0.4 ms, but the next motion's contacts start from the try's caches: objects end up to a few mm
+    # elsewhere than without the try).
+    bullet_save_state: bool = True
     table_color: tuple[float, float, float] = (0.33, 0.33, 0.35)
     hand: HandConfig = field(default_factory=HandConfig)
     primitives: PrimitiveConfig = field(default_factory=PrimitiveConfig)
@@ -56,12 +61,11 @@ class SimConfig:
     cache_dir: str | None = None
 
     @classmethod
-    def legacy(cls, **changes) -> "SimConfig":
-        """Motions as they were before the steps that change nothing were skipped: descents from the free
-        height, pushes lifting back to it, fingers closing for the whole close time, empty-handed grasps lifting
-        all the way, the solver iterating to
-        Bullet's default convergence, the fingers opened after every motion, settles checked every 12 steps,
-        lookahead undone by pybullet's saveState (benchmarks/bench_motion.py compares them with these)."""
+    def every_step(cls, **changes) -> "SimConfig":
+        """Motions with every step simulated: descents from the free height, pushes lifting back to it, fingers
+        closing for the whole close time, empty-handed grasps lifting all the way, the solver iterating to
+        Bullet's default convergence, the fingers opened after every motion, settles checked every 12 steps
+        (benchmarks/bench_motion.py compares them with the defaults)."""
         prims = PrimitiveConfig(approach_buffer=None, release_gap=None, close_until_still=False, free_lift=None)
         return cls(**{"settle_check": 12, "release_always": True, "motion_residual": None, "bullet_save_state": True,
                       "primitives": prims, **changes})
@@ -110,7 +114,7 @@ class TabletopEnv:
         p.resetSimulation()
         p.setGravity(0, 0, -9.81)
         p.setPhysicsEngineParameter(fixedTimeStep=cfg.time_step, numSolverIterations=cfg.solver_iterations,
-                                    deterministicOverlappingPairs=1)
+                                    solverResidualThreshold=DEFAULT_RESIDUAL, deterministicOverlappingPairs=1)
         cx, cy = self.workspace.center
         half = [0.75, 0.75, 0.025]
         col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half)
@@ -379,6 +383,12 @@ class TabletopEnv:
 
         ``top`` is the clutter's highest point the hand keeps clear of (default: measured, ``clutter_top``);
         the ``sim`` robot driver passes the one its command was planned with."""
+        try:
+            return self._perform(action, position, theta, surface, top)
+        finally:
+            self.end_motion()
+
+    def _perform(self, action: Action, position, theta: float, surface: float, top: float | None) -> StepResult:
         outcome = self.execute(action.primitive, position, theta, surface, top)
         held = self.objects[outcome.held_body] if outcome.held_body is not None else None
         result = StepResult(action, MotionOutcome(outcome.primitive, np.asarray(outcome.start, float),
@@ -425,11 +435,8 @@ class TabletopEnv:
 
     @contextmanager
     def lookahead(self):
-        """Try things and undo them: the physics state is restored on exit.
-
-        The state is every body's pose and velocity and every joint's position and velocity (``physics_state``):
-        what pybullet's ``saveState`` restores too, for a fiftieth of its cost. Neither restores Bullet's contact
-        caches, so a try leaves no trace in the scene but may in how the next contacts start."""
+        """Try things and undo them: the physics state is restored on exit (``SimConfig.bullet_save_state``:
+        pybullet's saveState, contact caches included, or every pose and velocity, ``physics_state``)."""
         bullet = self.config.bullet_save_state
         state = self.p.saveState() if bullet else self.physics_state()
         saved = (self.mover.pos.copy(), self.mover.yaw, self.mover.opening)
@@ -442,6 +449,7 @@ class TabletopEnv:
             if bullet:
                 self.p.restoreState(stateId=state)
                 self.p.removeState(state)
+                self.p.performCollisionDetection()    # restoreState leaves the bounding boxes (rays) where the try left them
             else:
                 self.restore_physics_state(state)
             if in_motion:

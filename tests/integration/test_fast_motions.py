@@ -50,7 +50,7 @@ def _push_cube(config, r):
 def test_a_push_moves_a_block_as_the_full_motion_does_in_fewer_steps(r):
     theta = r * 2 * math.pi / 16
     fast, fast_steps = _push_cube(SimConfig(), r)
-    full, full_steps = _push_cube(SimConfig.legacy(), r)
+    full, full_steps = _push_cube(SimConfig.every_step(), r)
     along = fast[0] * math.cos(theta) + fast[1] * math.sin(theta)
     assert 0.05 <= along <= 0.09                                    # about the push length less the free travel
     assert np.linalg.norm(fast[:2] - full[:2]) < 0.005
@@ -70,7 +70,7 @@ def _grasp_cube(config):
 
 def test_a_grasp_holds_a_block_as_the_full_motion_does_in_fewer_steps():
     fast, other_fast = _grasp_cube(SimConfig())
-    full, other_full = _grasp_cube(SimConfig.legacy())
+    full, other_full = _grasp_cube(SimConfig.every_step())
     assert fast.grasped_target and full.grasped_target
     assert fast.outcome.sim_steps < 0.8 * full.outcome.sim_steps
     assert np.linalg.norm(other_fast - other_full) < 0.001            # the neighbour was left alone in both
@@ -135,7 +135,7 @@ def _descent(config, x):
 def test_a_descent_skips_its_free_steps_and_goes_on_exactly_as_the_full_one(x):
     from dataclasses import replace
 
-    full_config = SimConfig.legacy()
+    full_config = SimConfig.every_step()
     skipping = replace(full_config, primitives=replace(full_config.primitives,
                                                        approach_buffer=SimConfig().primitives.approach_buffer))
     fast, fast_blocked = _descent(skipping, x)
@@ -188,30 +188,61 @@ def test_motions_solve_to_the_motion_residual_and_leave_the_default_behind():
         assert calls[2:] == [env.config.motion_residual, DEFAULT_RESIDUAL] and not env._in_motion
 
 
-def test_a_lookahead_puts_every_body_and_joint_back_exactly():
+def _push_after_a_try(config, tried: bool) -> np.ndarray:
+    """Where the objects end after a push, with or without a push tried and undone before it."""
+    with TabletopEnv(config) as env:
+        env.load(blocks((0.5, 0.0), (0.56, 0.0)), np.random.default_rng(0), reference=False)
+        pos = np.array(env.pose(env.target.body)[0])
+        if tried:
+            with env.lookahead():
+                env.execute(Primitive.PUSH, [pos[0] - 0.05, pos[1], 0.0], 0.0, 0.0)
+                env.settle(1.0)
+                assert np.array(env.pose(env.target.body)[0])[0] - pos[0] > 0.045
+            back = pos[0] - 0.02                    # behind the target: where the pushed target no longer is
+            hit = env.p.rayTest([back, pos[1], 0.3], [back, pos[1], -0.01])[0][0]
+            assert hit == env.target.body          # rays find the target where the lookahead put it back
+        obs = env.observe()
+        i, j = world_to_pixel(pos[0] - 0.05, pos[1] + 0.01, env.workspace)
+        env.step(make_action("push", 0, i, j), obs.heightmaps.depth)
+        return np.array([env.pose(body)[0] for body in sorted(env.objects)])
+
+
+def test_a_try_undone_leaves_no_trace_in_the_motions_after_it():
+    np.testing.assert_array_equal(_push_after_a_try(SimConfig(), True), _push_after_a_try(SimConfig(), False))
+
+
+def test_the_cheaper_undo_puts_poses_back_and_refuses_a_changed_world():
     from iosg_cli.errors import SimulationError
 
-    with TabletopEnv() as env:
+    config = SimConfig(bullet_save_state=False)
+    assert np.abs(_push_after_a_try(config, True) - _push_after_a_try(config, False)).max() < 0.01
+    with TabletopEnv(config) as env:
         env.load(blocks((0.5, 0.0), (0.56, 0.0)), np.random.default_rng(0), reference=False)
-        env.p.resetBaseVelocity(env.target.body, [0.01, 0.0, 0.0], [0.0, 0.0, 0.2])
-        before = env.physics_state()
-        pos = env.pose(env.target.body)[0]
-        with env.lookahead():
-            env.execute(Primitive.PUSH, [pos[0] - 0.05, pos[1], 0.0], 0.0, 0.0)
-            env.settle(1.0)
-            assert env.physics_state() != before
-        after = env.physics_state()
-        hand = env.gripper.body
-        assert set(after) == set(before)
-
-        def flat(state, body):
-            (pos, orn), (lin, ang), joints = state[body]
-            return np.array([*pos, *orn, *lin, *ang, *(v for j in joints for v in j)])
-
-        for body in before:                        # bit for bit but the last bit of a renormalised quaternion
-            if body != hand:
-                np.testing.assert_allclose(flat(after, body), flat(before, body), rtol=0, atol=1e-15)
-        np.testing.assert_allclose(flat(after, hand)[:7], flat(before, hand)[:7], atol=1e-15)   # the hand is home
         with pytest.raises(SimulationError, match="added or removed"):
             with env.lookahead():
                 env.remove(env.target.body)
+
+
+def test_the_free_descent_response_does_not_depend_on_the_solver_settings(tmp_path):
+    from iosg_cli.sim.client import direct_client
+    from iosg_cli.sim.gripper import JOINT_Z, Gripper, HandConfig, descent_response
+
+    hand = HandConfig()
+    reference = descent_response(hand, SimConfig().time_step, tmp_path, steps=40)
+    client = direct_client()                   # the same descent at the motions' solver settings
+    try:
+        client.setGravity(0, 0, -9.81)
+        client.setPhysicsEngineParameter(fixedTimeStep=SimConfig().time_step, numSolverIterations=60,
+                                         solverResidualThreshold=3e-5)
+        g = Gripper(client, hand, tmp_path)
+        g.teleport([0.0, 0.0, 1.0], 0.0, hand.max_opening)
+        rows = []
+        for k in range(1, 41):
+            g.hold([0.0, 0.0, 1.0 - 0.001 * k], 0.0, hand.max_opening)
+            client.stepSimulation()
+            z, v = client.getJointState(g.body, JOINT_Z)[:2]
+            rows.append(((z - (1.0 - 0.001 * k)) / 0.001, v / 0.001))
+    finally:
+        client.disconnect()
+    assert np.abs(reference[-1]).max() > 1.0          # the hand lags behind its command
+    np.testing.assert_allclose(np.array(rows), reference, rtol=0, atol=1e-9)
