@@ -403,7 +403,6 @@ class TabletopEnv:
             self.mover.set_opening(self.config.hand.max_opening, 0.05)
         self.mover.go_home()
         self.settle()
-        self.end_motion()
         result.anomalies = self.check_objects()
         return result
 
