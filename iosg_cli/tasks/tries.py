@@ -18,7 +18,7 @@ import numpy as np
 
 from iosg_cli.types import Action, GroundTruth, Primitive
 
-SOURCES = ("best", "target", "object", "oracle", "push")
+SOURCES = ("best", "target", "object", "oracle", "push", "scan")
 
 
 @dataclass(frozen=True)
@@ -66,6 +66,35 @@ def distinct_best(q: np.ndarray, n: int, min_distance_px: int, valid: np.ndarray
             continue
         chosen.append((int(best_r[i, j]), i, j))
     return chosen
+
+
+def scan_grasps(target_mask: np.ndarray, num_rotations: int, rng: np.random.Generator, stride_px: int = 4,
+                margin_px: int = 3, rotations: int = 0) -> list[Action]:
+    """Grasps on a lattice over a target mask (H, W) grown by ``margin_px``: every ``stride_px``-th pixel
+    (the lattice offset drawn from ``rng``), at ``rotations`` jaw angles each (0: all K/2 distinct ones,
+    r in [0, K/2); parallel jaws make r and r + K/2 the same grasp), drawn from ``rng`` when fewer."""
+    mask = np.asarray(target_mask, bool)
+    if mask.ndim != 2:
+        raise ValueError(f"a target mask must be (H, W), got shape {mask.shape}")
+    if stride_px < 1 or margin_px < 0 or rotations < 0:
+        raise ValueError("stride_px must be at least 1, margin_px and rotations not negative")
+    if not mask.any():
+        return []
+    grown = mask
+    if margin_px:
+        import cv2
+
+        kernel = np.ones((2 * margin_px + 1, 2 * margin_px + 1), np.uint8)
+        grown = cv2.dilate(mask.astype(np.uint8), kernel) > 0
+    oi, oj = (int(v) for v in rng.integers(stride_px, size=2))
+    rows, cols = np.nonzero(grown)
+    keep = ((rows - oi) % stride_px == 0) & ((cols - oj) % stride_px == 0)
+    half = max(1, num_rotations // 2)
+    actions = []
+    for i, j in zip(rows[keep], cols[keep]):
+        angles = range(half) if not rotations or rotations >= half else rng.choice(half, rotations, replace=False)
+        actions.extend(Action(Primitive.GRASP, int(r), int(i), int(j), num_rotations) for r in sorted(angles))
+    return actions
 
 
 def try_grasp(sim, action: Action, depth: np.ndarray, truth: GroundTruth, source: str = "best") -> TryOutcome:

@@ -188,6 +188,17 @@ def write_rows(path: Path, fields, rows: list[dict]) -> None:
     atomic_write_text(path, buf.getvalue())
 
 
+def upgrade_header(path: Path, fields) -> None:
+    """A run's CSV file rewritten with ``fields`` as its header when it was written with fewer (columns
+    added later start empty); a file with columns of its own is left as it is."""
+    import csv
+
+    with open(path, newline="") as handle:
+        header = next(csv.reader(handle), [])
+    if list(header) != list(fields) and set(header) < set(fields):
+        write_rows(path, fields, read_rows(path))
+
+
 def truncate_rows(path: Path, fields, iteration: int) -> None:
     """Drop the rows of a run's CSV file past ``iteration`` (an interrupted run's, after its last checkpoint)."""
     rows = read_rows(path)

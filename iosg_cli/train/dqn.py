@@ -38,7 +38,7 @@ from iosg_cli.train import validation
 from iosg_cli.train.schedule import Schedule
 
 LOG_FIELDS = ("iteration", "stage", "episode", "primitive", "reward", "grasp_target", "changed", "tries", "loss",
-              "label_loss", "margin_loss", "epsilon", "p_c", "coordinator_loss", "seconds")
+              "label_loss", "margin_loss", "epsilon", "p_c", "coordinator_loss", "seconds", "scan_loss")
 WINDOW = 200           # target-grasp success over the last 200 grasp attempts
 MAX_EMPTY_EPISODES = 20   # episodes in a row without a motion before training gives up on the scene
 
@@ -60,6 +60,7 @@ class IterationRecord:
     p_c: float
     coordinator_loss: float
     seconds: float
+    scan_loss: float = float("nan")   # last: a log written before scans gains the column on resume
 
     def row(self) -> dict:
         return {k: getattr(self, k) for k in LOG_FIELDS}
@@ -166,7 +167,7 @@ class DQNTrainer:
                               data.grasped_target, int(data.changed), data.tries, losses["loss"],
                               losses["label_loss"], losses["margin_loss"],
                               round(data.epsilon if data.epsilon is not None else self.schedule.epsilon(), 4),
-                              data.p_c, coord_loss, round(seconds, 4))
+                              data.p_c, coord_loss, round(seconds, 4), losses["scan_loss"])
         self._log.writerow(rec.row())
         self.scalars.add(self.iteration, rec.row())
         self._iteration_started = time.perf_counter()
@@ -210,6 +211,10 @@ class DQNTrainer:
             self.recorder = CoordinatorRecorder(self.run_dir)
         log_path = self.run_dir / "log.csv"
         new_log = not log_path.exists()
+        if not new_log:
+            from iosg_cli.train.checkpoints import upgrade_header
+
+            upgrade_header(log_path, LOG_FIELDS)
         from iosg_cli.train.scalars import ScalarLog
 
         with open(log_path, "a", newline="") as handle, \

@@ -44,6 +44,11 @@ class LabelConfig:
     Each try is a labelled sample of its head (its learning target is its reward: a try has no future
     value), fitted with a Huber loss beside the TD loss, in batches that balance the outcomes, each
     sample turned by a random multiple of 360/K degrees and shifted by up to ``shift_px``.
+
+    A scan (``scan_fraction`` of the states) tries every grasp on a lattice over the visible target and
+    its rim: hundreds of labels of one state, which show where on the target the jaws hold and where
+    they slip. Each update fits ``scan_batch`` scanned states at one network rotation each, over all
+    their labelled pixels of that jaw angle, with held and failed tries weighted alike.
     """
 
     best_grasps: int = 3            # the model's best distinct grasps (hard negatives once it is wrong)
@@ -57,7 +62,13 @@ class LabelConfig:
     rotations: bool = True          # augment by rotating heightmaps and r together
     shift_px: int = 4               # augment by shifting up to this many pixels
     state_capacity: int = 2500      # labelled states kept (about 0.3 MB each)
-    item_capacity: int = 40000
+    item_capacity: int = 200000     # labelled tries kept (46 bytes each; a scanned state holds hundreds)
+    scan_fraction: float = 0.0      # share of training states whose target is scanned (0: none)
+    scan_stride_px: int = 4         # a scan tries every grasp on a lattice of this pitch over the target ...
+    scan_margin_px: int = 3         # ... the visible target mask grown by this ...
+    scan_rotations: int = 0         # ... at this many rotations per pixel (0: all K/2 distinct jaw angles)
+    scan_batch: int = 2             # scanned states per update, each fitted at one rotation over all its pixels
+    scan_weight: float = 1.0        # of the scan loss beside the TD loss
     margin: float = 0.2             # DQfD large-margin loss on the oracle's executed motions (oracle stages)
     margin_weight: float = 1.0
     margin_radius_px: int = 4       # pixels around the demonstrated one that count as the same motion
@@ -240,15 +251,19 @@ def _check_ranges(cfg: DQNTrainConfig, source: str) -> None:
         bad("change_pixels", f"must not be negative, not {cfg.change_pixels}", "use 300 (VPG)")
     lab = cfg.labels
     for name in ("best_grasps", "target_grasps", "object_grasps", "pushes", "min_distance_px", "shift_px",
-                 "margin_radius_px"):
+                 "margin_radius_px", "scan_margin_px", "scan_rotations", "scan_batch"):
         if getattr(lab, name) < 0:
             bad(f"labels.{name}", "must not be negative", "give 0 or more")
     for name in ("batch_size", "state_capacity", "item_capacity", "demo_batch"):
         if getattr(lab, name) < 1:
             bad(f"labels.{name}", "must be at least 1", "give a positive count")
-    for name in ("weight", "margin", "margin_weight"):
+    for name in ("weight", "margin", "margin_weight", "scan_weight"):
         if not getattr(lab, name) >= 0:
             bad(f"labels.{name}", "must not be negative", "give 0 or more")
+    if not 0.0 <= lab.scan_fraction <= 1.0:
+        bad("labels.scan_fraction", f"must lie in [0, 1], not {lab.scan_fraction}", "use 0 (no scans) to 1 (every state)")
+    if lab.scan_stride_px < 1:
+        bad("labels.scan_stride_px", "must be at least 1", "use 4")
     v = cfg.validation
     for name in ("trials", "tries"):
         if getattr(v, name) < 1:

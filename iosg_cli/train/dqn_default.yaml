@@ -27,6 +27,11 @@ labels:
   batch_size: 8
   rotations: true            # augmentation: heightmaps turned in 360/K-degree steps, r shifted to match
   shift_px: 4
+  scan_fraction: 0.2         # a fifth of the states: a lattice of grasps over the target and its rim ...
+  scan_stride_px: 4          # ... every 4th pixel (8 mm) ...
+  scan_margin_px: 3
+  scan_rotations: 4          # ... at 4 of the 8 jaw angles, drawn per pixel
+  scan_batch: 2              # scanned states per update, each fitted at one rotation
 validation:                  # eval-qmaps at every checkpoint, on generated scenes of the run's own
   scenes: [coordination-packed, stage1-8-obstacles]
   trials: 8
@@ -51,7 +56,7 @@ stages:
     updates: 2
   - name: stage1-packed          # 8 obstacles, and targets packed among blocks in contact
     kind: greedy
-    iterations: 800
+    iterations: 600
     scene: [stage1-8-obstacles, coordination-packed, confusing-packed]
     epsilon_start: 0.4
     epsilon_end: 0.1
@@ -60,7 +65,7 @@ stages:
     updates: 2
   - name: stage2-grasp-only      # grasps only: coordinator data (features, m_t, labels); f_a learns
     kind: grasp-only
-    iterations: 300
+    iterations: 200
     scene: [coordination-packed, stage1-8-obstacles, confusing-packed]
     epsilon_start: 0.2
     epsilon_end: 0.1
@@ -70,7 +75,7 @@ stages:
     updates: 2
   - name: stage3-coordinator     # the coordinator acts; DQN and f_a learn together
     kind: coordinator
-    iterations: 800
+    iterations: 600
     scene: [coordination-packed, confusing-packed, stage1-8-obstacles]
     epsilon_start: 0.1
     epsilon_end: 0.05

@@ -200,6 +200,33 @@ def label_loss(model: DQNModel, items: list[dict], cfg: DQNUpdateConfig) -> torc
     return loss
 
 
+def scan_loss(model: DQNModel, scans: list[dict]) -> torch.Tensor | None:
+    """Huber loss of the grasp Q-map against the rewards of scanned tries, one forward per scanned state.
+
+    Each scan is {state, rotation, pixels (m, 2), rewards (m,), held (m,) bool}: the tries of one jaw
+    angle, fitted together at network rotation ``rotation``; held and failed tries weigh alike (the
+    mean over each group, added), so the few grasps that hold are not averaged away. None when no scan
+    has a try."""
+    scans = [s for s in scans if len(s["rewards"])]
+    if not scans:
+        return None
+    device = model.device
+    states = torch.stack([_state_tensor(s["state"]) for s in scans]).to(device)
+    rotations = torch.as_tensor([int(s["rotation"]) for s in scans], device=device)
+    model.train()
+    _, q_grasp = model(states, rotations=rotations)
+    losses = []
+    for b, s in enumerate(scans):
+        px = torch.as_tensor(np.asarray(s["pixels"], np.int64), device=device)
+        q = q_grasp[b, px[:, 0], px[:, 1]]
+        per = F.huber_loss(q, torch.as_tensor(np.asarray(s["rewards"], np.float32), device=device),
+                           reduction="none")
+        held = torch.as_tensor(np.asarray(s["held"], bool), device=device)
+        groups = [per[mask].mean() for mask in (held, ~held) if bool(mask.any())]
+        losses.append(torch.stack(groups).sum())
+    return torch.stack(losses).mean()
+
+
 def margin_loss(model: DQNModel, demos: list[dict], margin: float = 0.2, radius_px: int = 4) -> torch.Tensor:
     """DQfD's large-margin loss (Hester et al. 2018): max_a [Q(s, a) + l(a_E, a)] - Q(s, a_E).
 
@@ -228,11 +255,12 @@ def margin_loss(model: DQNModel, demos: list[dict], margin: float = 0.2, radius_
 def learning_step(model: DQNModel, target_model: DQNModel, optimizer: torch.optim.Optimizer, cfg: DQNUpdateConfig,
                   batch=None, weights=None, labels: list[dict] | None = None, demos: list[dict] | None = None,
                   label_weight: float = 1.0, margin_weight: float = 1.0, margin: float = 0.2,
-                  margin_radius_px: int = 4) -> dict:
-    """One gradient step on TD loss (replay batch) + label loss (tries) + margin loss (demonstrations).
+                  margin_radius_px: int = 4, scans: list[dict] | None = None, scan_weight: float = 1.0) -> dict:
+    """One gradient step on TD loss (replay batch) + label loss (tries) + margin loss (demonstrations)
+    + scan loss (scanned states, see :func:`scan_loss`).
 
-    Returns the floats of each term present ('loss' the TD loss, 'label_loss', 'margin_loss') and the TD
-    batch's 'td_errors' (for the replay's priorities)."""
+    Returns the floats of each term present ('loss' the TD loss, 'label_loss', 'margin_loss',
+    'scan_loss') and the TD batch's 'td_errors' (for the replay's priorities)."""
     total = torch.zeros((), device=model.device)
     out: dict = {}
     if batch:
@@ -247,6 +275,10 @@ def learning_step(model: DQNModel, target_model: DQNModel, optimizer: torch.opti
         value = margin_loss(model, demos, margin, margin_radius_px)
         total = total + margin_weight * value
         out["margin_loss"] = float(value.detach())
+    value = scan_loss(model, scans) if scans else None
+    if value is not None:
+        total = total + scan_weight * value
+        out["scan_loss"] = float(value.detach())
     if not out:
         return out
     optimizer.zero_grad(set_to_none=True)

@@ -8,7 +8,8 @@ demonstrations, for the large-margin loss of DQfD (Hester et al. 2018).
 
 States live in a ring of ``state_capacity`` slots; an item whose state slot was reused is dropped.
 ``sample`` draws a batch with each outcome group equally likely (grasp held the target / grasp failed /
-push rewarded / push unrewarded), so rare successes are not drowned out. ``save`` / ``load`` write one
+push rewarded / push unrewarded), so rare successes are not drowned out; the tries of a scan (a lattice
+of grasps over the target) stay out of it and come whole, state by state, from ``sample_scans``. ``save`` / ``load`` write one
 .npz of plain arrays (no pickles) and restore it exactly.
 """
 
@@ -23,7 +24,8 @@ from iosg_cli.errors import IosgError
 from iosg_cli.fileio import atomic_writer
 
 FORMAT_VERSION = 1
-SOURCE_CODES = {"best": 0, "target": 1, "object": 2, "oracle": 3, "push": 4, "demo": 5, "executed": 6}
+SOURCE_CODES = {"best": 0, "target": 1, "object": 2, "oracle": 3, "push": 4, "demo": 5, "executed": 6,
+                "scan": 7}
 STATE_PARTS = ("color", "depth", "similarity")
 GROUPS = ("grasp-held", "grasp-failed", "push-rewarded", "push-unrewarded")
 
@@ -83,10 +85,13 @@ class LabelStore:
         """Live items per outcome group and demonstrations."""
         live = self._live()
         groups = self._groups(live)
-        return {**{name: int(len(g)) for name, g in zip(GROUPS, groups)}, "demos": int(len(self._demos(live)))}
+        scans = live[self._source[live] == SOURCE_CODES["scan"]]
+        return {**{name: int(len(g)) for name, g in zip(GROUPS, groups)}, "demos": int(len(self._demos(live))),
+                "scan_tries": int(len(scans)), "scan_held": int(self._held[scans].sum()),
+                "scanned_states": int(len(np.unique(self._serial[scans])))}
 
     def _groups(self, live: np.ndarray) -> list[np.ndarray]:
-        labelled = live[self._source[live] != SOURCE_CODES["demo"]]
+        labelled = live[~np.isin(self._source[live], (SOURCE_CODES["demo"], SOURCE_CODES["scan"]))]
         grasp = self._action[labelled, 0] == 1
         held = self._held[labelled] == 1
         rewarded = self._reward[labelled] > 0
@@ -117,6 +122,21 @@ class LabelStore:
             pool = np.concatenate(groups)
             idx = [int(v) for v in pool[rng.integers(len(pool), size=n)]]
         return [self.item(k) for k in idx]
+
+    def sample_scans(self, n: int, rng: np.random.Generator) -> list[dict]:
+        """``n`` scanned states (with replacement), each with all its scan tries: {state, actions (m, 4),
+        rewards (m,), held (m,) bool}; [] when no scan is live."""
+        live = self._live()
+        scans = live[self._source[live] == SOURCE_CODES["scan"]]
+        if not len(scans):
+            return []
+        serials = np.unique(self._serial[scans])
+        out = []
+        for serial in serials[rng.integers(len(serials), size=n)]:
+            idx = scans[self._serial[scans] == serial]
+            out.append({"state": self.state(int(serial)), "actions": self._action[idx].copy(),
+                        "rewards": self._reward[idx].copy(), "held": self._held[idx] == 1})
+        return out
 
     def sample_demos(self, n: int, rng: np.random.Generator) -> list[dict]:
         demos = self._demos(self._live())

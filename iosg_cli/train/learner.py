@@ -8,7 +8,8 @@ one gradient step on the sum of
   changed the scene, else y = r: a failure never borrows the value of the scene it failed in),
 * the label loss on a batch of tries with balanced outcomes (Huber to the reward), each sample
   rotated in 360/K-degree steps with r shifted to match and shifted by a few pixels,
-* DQfD's large-margin loss on demonstrations (the oracle's executed motions), when there are any.
+* DQfD's large-margin loss on demonstrations (the oracle's executed motions), when there are any,
+* the scan loss on scanned states (a lattice of grasps over the target, fitted a jaw angle at a time).
 
 ``save`` / ``restore`` cover the weights, the optimiser, the replay and the label store.
 """
@@ -70,12 +71,29 @@ class Learner:
             out.append({**item, "state": state, "action": action})
         return out
 
+    def _scan_batch(self, rng: np.random.Generator) -> list[dict] | None:
+        """``labels.scan_batch`` scanned states, each augmented and cut to the tries of one jaw angle: the
+        network rotation is drawn, and a try at r counts at r and at r + K/2 (parallel jaws)."""
+        from iosg_cli.train.augment import augment_scan
+
+        lab = self.config.labels
+        K = self.model.config.num_rotations
+        out = []
+        for scan in self.labels.sample_scans(lab.scan_batch, rng):
+            scan = augment_scan(scan, rng, K, lab.rotations, lab.shift_px)
+            rotation = int(rng.integers(K))
+            r = scan["actions"][:, 1]
+            same = (r % (K // 2) == rotation % (K // 2)) if self.config.grasp_symmetry else (r == rotation)
+            out.append({"state": scan["state"], "rotation": rotation, "pixels": scan["actions"][same][:, 2:4],
+                        "rewards": scan["rewards"][same], "held": scan["held"][same]})
+        return out or None
+
     def learn(self, stage: StageConfig, rng: np.random.Generator, iteration: int) -> dict:
         """The stage's updates for one motion; the mean of each loss term (NaN where none was made)."""
         from iosg_cli.train.dqn_update import learning_step
 
         lab = self.config.labels
-        terms: dict[str, list[float]] = {"loss": [], "label_loss": [], "margin_loss": []}
+        terms: dict[str, list[float]] = {"loss": [], "label_loss": [], "margin_loss": [], "scan_loss": []}
         for _ in range(stage.updates if stage.learn_dqn else 0):
             idx = batch = weights = None
             if len(self.replay) >= self.config.batch_size:
@@ -85,10 +103,12 @@ class Learner:
                 labels = self._augmented(self.labels.sample(lab.batch_size, rng, lab.balance), rng) or None
             if lab.margin_weight > 0:
                 demos = self._augmented(self.labels.sample_demos(lab.demo_batch, rng), rng) or None
-            if batch is None and labels is None and demos is None:
+            scans = self._scan_batch(rng) if lab.scan_weight > 0 and lab.scan_batch > 0 else None
+            if batch is None and labels is None and demos is None and scans is None:
                 break
             out = learning_step(self.model, self.target, self.optimizer, self.update_cfg, batch, weights, labels,
-                                demos, lab.weight, lab.margin_weight, lab.margin, lab.margin_radius_px)
+                                demos, lab.weight, lab.margin_weight, lab.margin, lab.margin_radius_px,
+                                scans, lab.scan_weight)
             values = [out[k] for k in terms if k in out]
             if not np.isfinite(values).all() or ("td_errors" in out and not np.isfinite(out["td_errors"]).all()):
                 raise IosgError(f"the learning loss is not finite at iteration {iteration}", source="train-dqn",

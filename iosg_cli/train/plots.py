@@ -10,7 +10,7 @@ from iosg_cli.charts import new_figure, note, number, trailing_mean, write_figur
 
 LOSS_WINDOW = 50           # DQN losses: mean over the last 50 logged values
 LOSS_NAMES = {"loss": "TD loss", "label_loss": "label loss", "margin_loss": "margin loss",
-              "coordinator_loss": "coordinator loss (BCE)"}
+              "scan_loss": "scan loss", "coordinator_loss": "coordinator loss (BCE)"}
 VALIDATION_NAMES = {"grasp_auc": "grasp AUC", "top1_success": "top-1 success",
                     "top1_success_graspable": "top-1 success (graspable scenes)",
                     "top1_on_target": "top-1 on target"}

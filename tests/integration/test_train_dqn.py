@@ -256,3 +256,24 @@ def test_a_compact_copy_leaves_the_buffers_out_and_resumes_to_the_end(tiny, tmp_
     assert [int(r["iteration"]) for r in log] == list(range(1, len(log) + 1))
     res = iosg("train-dqn", "--run", str(run), "--compact", str(small))        # never into a folder in use
     assert res.returncode == 2 and "not empty" in res.stderr
+
+
+def test_scanned_states_are_labelled_tries_over_the_target_and_their_loss_is_logged(tmp_path):
+    (tmp_path / "tiny.yaml").write_text(TINY.replace(
+        "dqn: {width: 4", "labels: {scan_fraction: 1.0, scan_stride_px: 6, scan_rotations: 1, scan_batch: 1}\n"
+        "dqn: {width: 4").replace("iterations: 5,", "iterations: 3,"))
+    run = tmp_path / "scan"
+    res = iosg("train-dqn", "--run", str(run), "--config", str(tmp_path / "tiny.yaml"), "--seed", "1")
+    assert res.returncode == 0, res.stderr
+    from iosg_cli.train.labels import SOURCE_CODES, LabelStore
+
+    store = LabelStore.load(last_checkpoint(run) / "labels.npz")
+    counts = store.counts()
+    assert counts["scanned_states"] >= 2 and counts["scan_tries"] >= 10
+    scans = store._source[:store.items_added] == SOURCE_CODES["scan"]
+    assert set(store._action[:store.items_added][scans, 0]) == {1}                    # grasps only
+    assert (store._action[:store.items_added][scans, 1] < 4).all()                  # r in [0, K/2)
+    # a failed scanned grasp on the target is worth 0.5, one that held it 1.0 (no future value)
+    assert set(np.round(store._reward[:store.items_added][scans], 3)) <= {0.0, 0.5, 1.0}
+    log = rows(run)
+    assert any(np.isfinite(float(r["scan_loss"])) for r in log)

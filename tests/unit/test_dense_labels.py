@@ -40,7 +40,7 @@ def test_the_store_balances_outcomes_and_drops_items_of_reused_states(tmp_path):
     held = np.mean([b["held_target"] for b in batch])
     assert 0.25 < held < 0.42                            # a third of the batches hold the target (3 groups)
     assert store.counts() == {"grasp-held": 1, "grasp-failed": 30, "push-rewarded": 1, "push-unrewarded": 0,
-                              "demos": 0}
+                              "demos": 0, "scan_tries": 0, "scan_held": 0, "scanned_states": 0}
     saved = store.save(tmp_path / "labels.npz")
     for k in range(3):                                   # the ring turns over: the first state's items go
         store.add(store.add_state(_state(k + 1)), [1, 0, 1, 1], 0.0, False, "object")
@@ -146,3 +146,90 @@ def _state_tensor_batch(items):
     from iosg_cli.train.dqn_update import _state_tensor
 
     return torch.stack([_state_tensor(t["state"]) for t in items])
+
+
+# ---------------------------------------------------------------- scans
+
+def test_a_scan_covers_the_grown_target_on_a_lattice_at_every_jaw_angle():
+    from iosg_cli.tasks.tries import scan_grasps
+
+    mask = np.zeros((H, H), bool)
+    mask[10:20, 8:18] = True
+    rng = np.random.default_rng(0)
+    actions = scan_grasps(mask, 16, rng, stride_px=4, margin_px=0)
+    pixels = {(a.i, a.j) for a in actions}
+    assert all(mask[i, j] for i, j in pixels)
+    assert len({i % 4 for i, _ in pixels}) == 1 and len({j % 4 for _, j in pixels}) == 1   # one lattice
+    assert len(pixels) in (4, 6, 9) and len(actions) == 8 * len(pixels)                   # r in [0, K/2)
+    assert {a.r for a in actions} == set(range(8)) and all(a.primitive == Primitive.GRASP for a in actions)
+    grown = scan_grasps(mask, 16, np.random.default_rng(0), stride_px=4, margin_px=3, rotations=2)
+    grown_pixels = {(a.i, a.j) for a in grown}
+    assert len(grown_pixels) > len(pixels) and len(grown) == 2 * len(grown_pixels)
+    assert any(not mask[i, j] for i, j in grown_pixels)                                    # the rim too
+    assert scan_grasps(np.zeros((H, H), bool), 16, rng) == []
+    with pytest.raises(ValueError):
+        scan_grasps(mask, 16, rng, stride_px=0)
+
+
+def test_scanned_tries_come_whole_by_state_and_stay_out_of_the_balanced_batches():
+    store = LabelStore(state_capacity=4, item_capacity=200)
+    plain = store.add_state(_state(0))
+    store.add(plain, [1, 0, 3, 3], 0.0, False, "best")
+    scanned = store.add_state(_state(1))
+    for k in range(40):
+        store.add(scanned, [1, k % 8, 10 + k // 8, 12], 1.0 if k < 5 else 0.5, k < 5, "scan")
+    counts = store.counts()
+    assert counts["grasp-failed"] == 1 and counts["grasp-held"] == 0          # scans are not in the groups
+    assert (counts["scan_tries"], counts["scan_held"], counts["scanned_states"]) == (40, 5, 1)
+    assert all(not b["held_target"] for b in store.sample(20, np.random.default_rng(0)))
+    scans = store.sample_scans(3, np.random.default_rng(0))
+    assert len(scans) == 3
+    for scan in scans:
+        assert len(scan["actions"]) == 40 and scan["held"].sum() == 5
+        assert np.array_equal(scan["state"]["color"], _state(1)["color"])
+    assert LabelStore().sample_scans(2, np.random.default_rng(0)) == []
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_an_augmented_scan_moves_every_try_as_one_sample_would_move(seed):
+    from iosg_cli.train.augment import augment_scan
+
+    K = 16
+    state = _state(marker=(12, 20))
+    actions = np.array([[1, r, 12, 20] for r in range(8)] + [[1, 3, 16, 16], [1, 5, 0, 0]], np.int64)
+    scan = {"state": state, "actions": actions, "rewards": np.linspace(0, 1, 10, dtype=np.float32),
+            "held": np.arange(10) < 3}
+    out = augment_scan(scan, np.random.default_rng(seed), K, rotations=True, shift_px=0)
+    k = int(np.random.default_rng(seed).integers(K))
+    for a, reward in zip(out["actions"], out["rewards"]):
+        original = actions[int(np.argmin(np.abs(scan["rewards"] - reward)))]
+        expected = rotate_state(state, original, k, K) if k else (state, original)
+        assert expected is not None and np.array_equal(a, expected[1])
+    if k:
+        assert out["state"]["depth"][int(out["actions"][0][2]), int(out["actions"][0][3])] > 0.04
+    assert len(out["actions"]) == len(out["rewards"]) == len(out["held"]) <= 10
+
+
+def test_scan_steps_rank_the_pixels_that_held_above_those_that_slipped():
+    from iosg_cli.train.dqn_update import _state_tensor
+
+    model, target = _model(), _model()
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+    cfg = DQNUpdateConfig(grasp_symmetry=True)
+    state = _state(marker=(16, 16))
+    held_px = [(14, 12), (18, 12), (16, 11)]                 # the left side of the target holds ...
+    failed_px = [(14, 20), (18, 20), (16, 21), (16, 16)]     # ... the right side and the centre slip
+    pixels = np.array(held_px + failed_px)
+    scan = {"state": state, "rotation": 0, "pixels": pixels,
+            "rewards": np.array([1.0] * 3 + [0.5] * 4, np.float32), "held": np.arange(7) < 3}
+    first = learning_step(model, target, opt, cfg, scans=[scan])["scan_loss"]
+    for _ in range(200):
+        last = learning_step(model, target, opt, cfg, scans=[scan])["scan_loss"]
+    assert last < 0.1 * first
+    with torch.no_grad():
+        _, q = model(torch.stack([_state_tensor(state)]), rotations=torch.tensor([0]))
+    q = q[0].numpy()
+    assert min(q[i, j] for i, j in held_px) > max(q[i, j] for i, j in failed_px)
+    empty = {**scan, "pixels": np.zeros((0, 2), np.int64), "rewards": np.zeros(0, np.float32),
+             "held": np.zeros(0, bool)}
+    assert "scan_loss" not in learning_step(model, target, opt, cfg, scans=[empty])
