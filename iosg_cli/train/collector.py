@@ -209,7 +209,8 @@ class Collector:
         from iosg_cli.tasks.tries import scan_grasps
 
         lab = self.config.labels
-        if not (self.schedule.stage.labels and lab.scan_fraction > 0 and sim.target is not None):
+        stage = self.schedule.stage
+        if not (stage.labels and stage.scan and lab.scan_fraction > 0 and sim.target is not None):
             return []
         if self.rng.random() >= lab.scan_fraction:
             return []

@@ -33,6 +33,8 @@ class StageConfig:
     learn_dqn: bool = True
     updates: int = 1                # TD updates (batches from the replay) per iteration
     labels: bool = True             # dense labels: tries simulated and undone at each state (LabelConfig)
+    scan: bool = True               # scans too, on labels.scan_fraction of the states (off where the targets
+                                    # lie alone: nearly every grasp holds, and each try lifts the whole way)
     oracle_tries: int = 0           # DAgger: the heuristic oracle's grasp candidates tried on the learner's states
                                     # too (privileged labels: a warm-started run's, never a from-scratch one's)
 
@@ -369,7 +371,7 @@ def with_oracle_warm_start(cfg: DQNTrainConfig, iterations: int, updates: int = 
     DQfD (Hester et al. 2018): the oracle acts; its executed motions are demonstrations for the
     large-margin loss beside the TD and label losses, and the grasps it simulated are labelled tries.
     The stage makes ``updates`` updates per motion (the oracle's motions are slow: it simulates its
-    candidates first); it plays every training scene of the run in turn. Then DAgger: in every later stage the learner acts and ``dagger_tries`` of the
+    candidates first); it plays every training scene of the run in turn, without scans. Then DAgger: in every later stage the learner acts and ``dagger_tries`` of the
     oracle's grasp candidates are tried on its states too (unless the stage sets ``oracle_tries``).
     """
     from dataclasses import replace
@@ -378,7 +380,7 @@ def with_oracle_warm_start(cfg: DQNTrainConfig, iterations: int, updates: int = 
     demo = StageConfig(name="warm-start-oracle", kind="oracle", iterations=int(iterations),
                        scene=scenes[0] if len(scenes) == 1 else scenes,
                        epsilon_start=0.0, epsilon_end=0.0, random_location=0.0, target_location=0.0,
-                       updates=int(updates))
+                       updates=int(updates), scan=False)
     later = [replace(s, oracle_tries=s.oracle_tries or int(dagger_tries)) for s in cfg.stages]
     return replace(cfg, stages=[demo, *later])
 

@@ -27,7 +27,7 @@ labels:
   batch_size: 8
   rotations: true            # augmentation: heightmaps turned in 360/K-degree steps, r shifted to match
   shift_px: 4
-  scan_fraction: 0.2         # a fifth of the states: a lattice of grasps over the target and its rim ...
+  scan_fraction: 0.15        # 15 % of the states (of stages with scan): a lattice of grasps over the target and its rim ...
   scan_stride_px: 4          # ... every 4th pixel (8 mm) ...
   scan_margin_px: 3
   scan_rotations: 4          # ... at 4 of the 8 jaw angles, drawn per pixel
@@ -54,6 +54,7 @@ stages:
     target_location: 0.4         # exploring: a random pixel where S sees the target (else one on any object)
     random_location: 0.2
     updates: 2
+    scan: false                  # targets lying alone: nearly every grasp holds, scans would teach little
   - name: stage1-packed          # 8 obstacles, and targets packed among blocks in contact
     kind: greedy
     iterations: 600

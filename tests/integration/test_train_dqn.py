@@ -261,7 +261,8 @@ def test_a_compact_copy_leaves_the_buffers_out_and_resumes_to_the_end(tiny, tmp_
 def test_scanned_states_are_labelled_tries_over_the_target_and_their_loss_is_logged(tmp_path):
     (tmp_path / "tiny.yaml").write_text(TINY.replace(
         "dqn: {width: 4", "labels: {scan_fraction: 1.0, scan_stride_px: 6, scan_rotations: 1, scan_batch: 1}\n"
-        "dqn: {width: 4").replace("iterations: 5,", "iterations: 3,"))
+        "dqn: {width: 4").replace("iterations: 5,", "iterations: 3,").replace(
+        "{name: s3, kind: coordinator, iterations: 3,", "{name: s3, kind: coordinator, iterations: 3, scan: false,"))
     run = tmp_path / "scan"
     res = iosg("train-dqn", "--run", str(run), "--config", str(tmp_path / "tiny.yaml"), "--seed", "1")
     assert res.returncode == 0, res.stderr
@@ -277,3 +278,7 @@ def test_scanned_states_are_labelled_tries_over_the_target_and_their_loss_is_log
     assert set(np.round(store._reward[:store.items_added][scans], 3)) <= {0.0, 0.5, 1.0}
     log = rows(run)
     assert any(np.isfinite(float(r["scan_loss"])) for r in log)
+    # s1 scans every state where the target shows (scan_fraction 1); s3 has scan: false, so at most the
+    # 7 planned tries (3 best, 2 on the target, 1 on another object, 1 push)
+    assert max(int(r["tries"]) for r in log if r["stage"] == "s1") > 7
+    assert max(int(r["tries"]) for r in log if r["stage"] == "s3") <= 7
