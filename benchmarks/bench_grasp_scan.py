@@ -132,7 +132,7 @@ def main(argv=None) -> int:
     out = Path(args.out)
     atomic_write_json(out, report)
     with atomic_writer(out.with_suffix(".npz")) as handle:
-        np.savez(handle, case=np.concatenate([np.full(len(c["held"]), c["index"]) for c in cases]) if cases else [],
+        np.savez_compressed(handle, case=np.concatenate([np.full(len(c["held"]), c["index"]) for c in cases]) if cases else [],
                  tries=np.concatenate([c["tries"] for c in cases]) if cases else np.zeros((0, 3), np.int64),
                  held=np.concatenate([c["held"] for c in cases]) if cases else np.zeros(0, bool))
     console = Console()
