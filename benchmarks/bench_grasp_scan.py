@@ -58,8 +58,10 @@ def scan_case(env, scene, rng, stride: int, num_rotations: int, decide_q=None) -
     tries = np.array([(a.r, a.i, a.j) for a in actions], np.int64)
     held = np.array([o.held_target for o in outcomes], bool)
     case = {"tries": tries, "held": held, "visible_target_px": int(mask.sum())}
-    if q is not None:
-        case["q"] = q[tries[:, 0], tries[:, 1], tries[:, 2]].astype(np.float32)
+    if q is not None:      # a grasp at r is the one at r + K/2 (parallel jaws): the model acts on the better
+        half = num_rotations // 2
+        case["q"] = np.maximum(q[tries[:, 0], tries[:, 1], tries[:, 2]],
+                               q[tries[:, 0] + half, tries[:, 1], tries[:, 2]]).astype(np.float32)
     return case
 
 
@@ -111,7 +113,12 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="benchmarks/results/grasp_scan.json")
     args = ap.parse_args(argv)
 
-    scenes = [load_scene(resolve_shipped(name)[0] if not name.endswith(".yaml") else name) for name in args.layouts]
+    scenes = []
+    for name in args.layouts:
+        files = [name] if name.endswith(".yaml") else resolve_shipped(name)
+        if not files:
+            ap.error(f"--layouts: no training scene {name!r}; give a name from scenes/training or a YAML file")
+        scenes.append(load_scene(files[0]))
     scorer, K = model_scorer(args.model, args.similarity) if args.model else (None, 16)
     cases, started = [], time.perf_counter()
     with TabletopEnv() as env, Progress() as progress:

@@ -189,13 +189,13 @@ def write_rows(path: Path, fields, rows: list[dict]) -> None:
 
 
 def upgrade_header(path: Path, fields) -> None:
-    """A run's CSV file rewritten with ``fields`` as its header when it was written with fewer (columns
-    added later start empty); a file with columns of its own is left as it is."""
+    """A run's CSV file rewritten with ``fields`` as its header when it was written with fewer or in
+    another order (columns added later start empty); a file with columns of its own is left as it is."""
     import csv
 
     with open(path, newline="") as handle:
         header = next(csv.reader(handle), [])
-    if list(header) != list(fields) and set(header) < set(fields):
+    if list(header) != list(fields) and set(header) <= set(fields):
         write_rows(path, fields, read_rows(path))
 
 

@@ -47,8 +47,8 @@ class LabelConfig:
     value), fitted with a Huber loss beside the TD loss, in batches that balance the outcomes, each
     sample turned by a random multiple of 360/K degrees and shifted by up to ``shift_px``.
 
-    A scan (``scan_fraction`` of the states) tries every grasp on a lattice over the visible target and
-    its rim: hundreds of labels of one state, which show where on the target the jaws hold and where
+    A scan (``scan_fraction`` of the states) tries every grasp on a lattice over the visible target (the
+    simulator's mask: the labels come from the simulator anyway) and its rim: hundreds of labels of one state, which show where on the target the jaws hold and where
     they slip. Each update fits ``scan_batch`` scanned states at one network rotation each, over all
     their labelled pixels of that jaw angle, with held and failed tries weighted alike.
     """

@@ -200,17 +200,18 @@ def label_loss(model: DQNModel, items: list[dict], cfg: DQNUpdateConfig) -> torc
     return loss
 
 
-def scan_loss(model: DQNModel, scans: list[dict]) -> torch.Tensor | None:
+def scan_loss(model: DQNModel, scans: list[dict], cfg: DQNUpdateConfig | None = None) -> torch.Tensor | None:
     """Huber loss of the grasp Q-map against the rewards of scanned tries, one forward per scanned state.
 
     Each scan is {state, rotation, pixels (m, 2), rewards (m,), held (m,) bool}: the tries of one jaw
     angle, fitted together at network rotation ``rotation``; held and failed tries weigh alike (the
-    mean over each group, added), so the few grasps that hold are not averaged away. None when no scan
-    has a try."""
+    mean over each group, added: a scan with both outcomes weighs about twice one with one), so the
+    few grasps that hold are not averaged away. None when no scan has a try."""
     scans = [s for s in scans if len(s["rewards"])]
     if not scans:
         return None
     device = model.device
+    delta = (cfg or DQNUpdateConfig()).huber_delta
     states = torch.stack([_state_tensor(s["state"]) for s in scans]).to(device)
     rotations = torch.as_tensor([int(s["rotation"]) for s in scans], device=device)
     model.train()
@@ -220,7 +221,7 @@ def scan_loss(model: DQNModel, scans: list[dict]) -> torch.Tensor | None:
         px = torch.as_tensor(np.asarray(s["pixels"], np.int64), device=device)
         q = q_grasp[b, px[:, 0], px[:, 1]]
         per = F.huber_loss(q, torch.as_tensor(np.asarray(s["rewards"], np.float32), device=device),
-                           reduction="none")
+                           reduction="none", delta=delta)
         held = torch.as_tensor(np.asarray(s["held"], bool), device=device)
         groups = [per[mask].mean() for mask in (held, ~held) if bool(mask.any())]
         losses.append(torch.stack(groups).sum())
@@ -275,7 +276,7 @@ def learning_step(model: DQNModel, target_model: DQNModel, optimizer: torch.opti
         value = margin_loss(model, demos, margin, margin_radius_px)
         total = total + margin_weight * value
         out["margin_loss"] = float(value.detach())
-    value = scan_loss(model, scans) if scans else None
+    value = scan_loss(model, scans, cfg) if scans else None
     if value is not None:
         total = total + scan_weight * value
         out["scan_loss"] = float(value.detach())

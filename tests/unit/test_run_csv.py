@@ -15,6 +15,13 @@ def test_a_log_written_before_a_new_column_gains_it_empty_and_keeps_its_rows(tmp
     assert path.read_text() == before
 
 
+def test_a_log_with_its_columns_in_another_order_is_rewritten_in_the_current_one(tmp_path):
+    path = tmp_path / "log.csv"
+    write_rows(path, ("loss", "iteration"), [{"iteration": 1, "loss": 0.5}])
+    upgrade_header(path, ("iteration", "loss"))
+    assert path.read_text().splitlines() == ["iteration,loss", "1,0.5"]
+
+
 def test_a_file_with_columns_of_its_own_is_left_as_it_is(tmp_path):
     path = tmp_path / "log.csv"
     write_rows(path, ("iteration", "other"), [{"iteration": 1, "other": "x"}])
