@@ -21,13 +21,15 @@ Writes the JSON summary and, beside it, the tries (``.npz``: case, r, i, j, held
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from bench_motion import machine  # noqa: E402  (cores, Python, load)
 
 from iosg_cli.evaluation.grasp_scan import expected_top1, local_rate_ceiling
 from iosg_cli.evaluation.qmaps import ranking_auc
@@ -133,8 +135,7 @@ def main(argv=None) -> int:
     summary = summarise(cases, K)
     report = {"settings": {"layouts": args.layouts, "count": args.count, "seed": args.seed, "stride_px": args.stride,
                            "margin_px": 3, "jaw_angles": K // 2, "model": args.model, "similarity": args.similarity},
-              "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
-                          "load_average_at_start": [round(x, 2) for x in os.getloadavg()]},
+              "machine": machine(),
               "seconds": round(time.perf_counter() - started, 1), **summary}
     out = Path(args.out)
     atomic_write_json(out, report)

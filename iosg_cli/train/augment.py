@@ -87,7 +87,6 @@ def augment_scan(scan: dict, rng: np.random.Generator, num_rotations: int, rotat
     """A scanned state (``LabelStore.sample_scans``) turned and shifted as :func:`augment` does one sample;
     its tries move with it and those that leave the map are dropped."""
     state, actions = scan["state"], np.asarray(scan["actions"], np.int64)
-    keep = np.ones(len(actions), bool)
     h, w = state["depth"].shape
     if rotations:
         k = int(rng.integers(num_rotations))
@@ -99,7 +98,7 @@ def augment_scan(scan: dict, rng: np.random.Generator, num_rotations: int, rotat
         if di or dj:
             state = _shift_maps(state, di, dj)
             actions = actions + np.array([0, 0, di, dj], np.int64)
-    keep &= _inside(actions, h, w)
+    keep = _inside(actions, h, w)
     return {**scan, "state": state, "actions": actions[keep], "rewards": np.asarray(scan["rewards"])[keep],
             "held": np.asarray(scan["held"])[keep]}
 

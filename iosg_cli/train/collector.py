@@ -199,11 +199,12 @@ class Collector:
 
         if sim is None:
             return []
+        truth = sim.truth()
         plan = self.plan_tries(obs, d, executed, oracle)
-        plan += self.plan_scan(sim, d, executed, {a for a, _ in plan})
-        return simulated_tries(sim, plan, obs.heightmaps.depth) if plan else []
+        plan += self.plan_scan(sim, truth, d, executed, {a for a, _ in plan})
+        return simulated_tries(sim, plan, obs.heightmaps.depth, truth) if plan else []
 
-    def plan_scan(self, sim, d, executed: Action, planned: set) -> list[tuple[Action, str]]:
+    def plan_scan(self, sim, truth, d, executed: Action, planned: set) -> list[tuple[Action, str]]:
         """A scan of the visible target (``labels.scan_*``) on ``labels.scan_fraction`` of the states."""
         from iosg_cli.tasks.rewards import visible_target
         from iosg_cli.tasks.tries import scan_grasps
@@ -215,7 +216,7 @@ class Collector:
         if self.rng.random() >= lab.scan_fraction:
             return []
         K = d.q_grasp.shape[0]
-        actions = scan_grasps(visible_target(sim.truth()), K, self.rng, lab.scan_stride_px, lab.scan_margin_px,
+        actions = scan_grasps(visible_target(truth), K, self.rng, lab.scan_stride_px, lab.scan_margin_px,
                               lab.scan_rotations)
         skip = planned | {executed}
         return [(a, "scan") for a in actions if a not in skip]

@@ -200,7 +200,7 @@ def label_loss(model: DQNModel, items: list[dict], cfg: DQNUpdateConfig) -> torc
     return loss
 
 
-def scan_loss(model: DQNModel, scans: list[dict], cfg: DQNUpdateConfig | None = None) -> torch.Tensor | None:
+def scan_loss(model: DQNModel, scans: list[dict], cfg: DQNUpdateConfig) -> torch.Tensor | None:
     """Huber loss of the grasp Q-map against the rewards of scanned tries, one forward per scanned state.
 
     Each scan is {state, rotation, pixels (m, 2), rewards (m,), held (m,) bool}: the tries of one jaw
@@ -211,7 +211,6 @@ def scan_loss(model: DQNModel, scans: list[dict], cfg: DQNUpdateConfig | None = 
     if not scans:
         return None
     device = model.device
-    delta = (cfg or DQNUpdateConfig()).huber_delta
     states = torch.stack([_state_tensor(s["state"]) for s in scans]).to(device)
     rotations = torch.as_tensor([int(s["rotation"]) for s in scans], device=device)
     model.train()
@@ -221,7 +220,7 @@ def scan_loss(model: DQNModel, scans: list[dict], cfg: DQNUpdateConfig | None = 
         px = torch.as_tensor(np.asarray(s["pixels"], np.int64), device=device)
         q = q_grasp[b, px[:, 0], px[:, 1]]
         per = F.huber_loss(q, torch.as_tensor(np.asarray(s["rewards"], np.float32), device=device),
-                           reduction="none", delta=delta)
+                           reduction="none", delta=cfg.huber_delta)
         held = torch.as_tensor(np.asarray(s["held"], bool), device=device)
         groups = [per[mask].mean() for mask in (held, ~held) if bool(mask.any())]
         losses.append(torch.stack(groups).sum())
